@@ -1,0 +1,138 @@
+"""One exception root for everything swingopt reports to a user.
+
+Every subclass carries the data that explains the failure (the key or file, the
+offending value, and what is allowed) as attributes, and formats a message that
+states all three. The CLI catches :class:`SwingoptError`, prints the message and
+exits with :data:`EXIT_CODE`; no artefact is written for a failed stage.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any
+
+EXIT_CODE = 2
+"""Process exit status for a :class:`SwingoptError` (Python's own crashes exit 1)."""
+
+
+def _fmt_allowed(allowed: Any, limit: int = 40) -> str:
+    if isinstance(allowed, str):
+        return allowed
+    if isinstance(allowed, Iterable):
+        items = [str(a) for a in allowed]
+        if len(items) > limit:
+            items = items[:limit] + [f"... ({len(items) - limit} more)"]
+        return ", ".join(items)
+    return str(allowed)
+
+
+class SwingoptError(Exception):
+    """Root of all errors that swingopt raises on purpose."""
+
+
+class ConfigError(SwingoptError):
+    """A configuration value is invalid.
+
+    Attributes:
+        key: dotted config key, e.g. ``robot.racket.length``.
+        value: the value given.
+        allowed: what would have been accepted (text or a list of options).
+    """
+
+    def __init__(self, key: str, value: Any, allowed: Any, detail: str = "") -> None:
+        self.key, self.value, self.allowed, self.detail = key, value, allowed, detail
+        msg = f"config key '{key}' has invalid value {value!r}; allowed: {_fmt_allowed(allowed)}"
+        if detail:
+            msg += f" ({detail})"
+        super().__init__(msg)
+
+
+class KeyPoseError(SwingoptError):
+    """A key pose names an unknown joint, misses a joint, or violates a joint limit.
+
+    Attributes:
+        key: config key of the key pose table, e.g. ``keypose.poses_deg.RARM_JOINT9``.
+        joint: the joint name concerned.
+        value: the offending value (name, or angle in degrees).
+        allowed: valid joint names, or the joint's range in degrees.
+    """
+
+    def __init__(self, key: str, joint: str, value: Any, allowed: Any, detail: str = "") -> None:
+        self.key, self.joint, self.value, self.allowed, self.detail = key, joint, value, allowed, detail
+        msg = f"key pose '{key}': joint {joint!r} value {value!r} is not valid; allowed: {_fmt_allowed(allowed)}"
+        if detail:
+            msg += f" ({detail})"
+        super().__init__(msg)
+
+
+class RobotModelError(SwingoptError):
+    """A robot folder, robot.yaml or URDF is missing or malformed.
+
+    Attributes:
+        path: the file or folder concerned.
+        problem: what is wrong with it.
+        allowed: what would have been accepted.
+    """
+
+    def __init__(self, path: str | Path, problem: str, allowed: Any = "") -> None:
+        self.path, self.problem, self.allowed = Path(path), problem, allowed
+        msg = f"robot file '{path}': {problem}"
+        if allowed:
+            msg += f"; allowed: {_fmt_allowed(allowed)}"
+        super().__init__(msg)
+
+
+class ArtefactError(SwingoptError):
+    """An MCAP artefact is truncated, corrupt, foreign, or from the wrong stage.
+
+    Attributes:
+        path: the artefact file.
+        problem: what is wrong with it.
+    """
+
+    def __init__(self, path: str | Path, problem: str) -> None:
+        self.path, self.problem = Path(path), problem
+        super().__init__(f"artefact '{path}': {problem}")
+
+
+class StageError(SwingoptError):
+    """A stage cannot run: unknown name, missing input, or a cycle.
+
+    Attributes:
+        stage: stage name.
+        problem: what is wrong.
+        allowed: valid stage names or the inputs it needs.
+    """
+
+    def __init__(self, stage: str, problem: str, allowed: Any = "") -> None:
+        self.stage, self.problem, self.allowed = stage, problem, allowed
+        msg = f"stage '{stage}': {problem}"
+        if allowed:
+            msg += f"; allowed: {_fmt_allowed(allowed)}"
+        super().__init__(msg)
+
+
+class SolverError(SwingoptError):
+    """A numerical solver failed or stopped short of its tolerance.
+
+    Attributes:
+        solver: solver name (e.g. ``CLARABEL``).
+        status: the solver's own status string.
+        detail: the constraint family, time or joint with the worst violation, when known.
+    """
+
+    def __init__(self, solver: str, status: str, detail: str = "") -> None:
+        self.solver, self.status, self.detail = solver, status, detail
+        msg = f"solver {solver} ended with status '{status}'"
+        if detail:
+            msg += f": {detail}"
+        super().__init__(msg)
+
+
+def check_names(key: str, given: Sequence[str], valid: Sequence[str]) -> None:
+    """Raise :class:`ConfigError` for the first name in ``given`` not in ``valid``."""
+    valid_set = set(valid)
+    for name in given:
+        if name not in valid_set:
+            raise ConfigError(key, name, sorted(valid_set))
