@@ -1,0 +1,1 @@
+"""Reports: figures, snapshots and HTML pages."""

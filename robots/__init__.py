@@ -1,0 +1,1 @@
+"""Robot descriptions and robot-side models (JAXON, racket)."""

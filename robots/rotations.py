@@ -1,0 +1,63 @@
+"""Rotation helpers in torch (float64, batched over leading dimensions).
+
+Root orientation convention (the root's 6 DoF are ``root_x, root_y, root_z,
+root_roll, root_pitch, root_yaw``): R = Rz(yaw) Ry(pitch) Rx(roll), the URDF
+roll-pitch-yaw convention, in the world frame.
+"""
+
+from __future__ import annotations
+
+import torch
+
+
+def rpy_to_matrix(rpy: torch.Tensor) -> torch.Tensor:
+    """Rotation matrices (..., 3, 3) from roll-pitch-yaw (..., 3) [rad]; R = Rz Ry Rx."""
+    r, p, y = rpy.unbind(-1)
+    cr, sr, cp, sp, cy, sy = torch.cos(r), torch.sin(r), torch.cos(p), torch.sin(p), torch.cos(y), torch.sin(y)
+    row0 = torch.stack([cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr], -1)
+    row1 = torch.stack([sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr], -1)
+    row2 = torch.stack([-sp, cp * sr, cp * cr], -1)
+    return torch.stack([row0, row1, row2], -2)
+
+
+def matrix_to_rpy(m: torch.Tensor) -> torch.Tensor:
+    """Roll-pitch-yaw (..., 3) [rad] of rotation matrices (..., 3, 3), away from pitch = ±90°."""
+    pitch = torch.atan2(-m[..., 2, 0], torch.hypot(m[..., 0, 0], m[..., 1, 0]))
+    roll = torch.atan2(m[..., 2, 1], m[..., 2, 2])
+    yaw = torch.atan2(m[..., 1, 0], m[..., 0, 0])
+    return torch.stack([roll, pitch, yaw], -1)
+
+
+def rpy_rate_basis(rpy: torch.Tensor) -> torch.Tensor:
+    """World angular velocity per unit roll, pitch and yaw rate: (..., 3, 3), columns for (roll, pitch, yaw).
+
+    omega = E(rpy) @ d(rpy)/dt with E = [Rz Ry e_x, Rz e_y, e_z].
+    """
+    r, p, y = rpy.unbind(-1)
+    cp, sp, cy, sy = torch.cos(p), torch.sin(p), torch.cos(y), torch.sin(y)
+    zero, one = torch.zeros_like(p), torch.ones_like(p)
+    col_roll = torch.stack([cy * cp, sy * cp, -sp], -1)
+    col_pitch = torch.stack([-sy, cy, zero], -1)
+    col_yaw = torch.stack([zero, zero, one], -1)
+    return torch.stack([col_roll, col_pitch, col_yaw], -1)
+
+
+def rotation_log(m: torch.Tensor) -> torch.Tensor:
+    """Rotation vector (..., 3) [rad] of rotation matrices (..., 3, 3) (axis * angle), valid for angles < pi."""
+    cos = ((m[..., 0, 0] + m[..., 1, 1] + m[..., 2, 2] - 1) / 2).clamp(-1.0, 1.0)
+    angle = torch.acos(cos)
+    v = torch.stack([m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1]], -1)
+    sin = torch.sin(angle)
+    # angle / (2 sin angle) -> 1/2 as angle -> 0 (series expansion near zero)
+    small = angle < 1e-6
+    factor = torch.where(small, 0.5 + angle**2 / 12, angle / (2 * torch.where(small, torch.ones_like(sin), sin)))
+    return v * factor.unsqueeze(-1)
+
+
+def skew(v: torch.Tensor) -> torch.Tensor:
+    """Skew-symmetric matrices (..., 3, 3) of vectors (..., 3): skew(a) @ b == a x b."""
+    x, y, z = v.unbind(-1)
+    zero = torch.zeros_like(x)
+    return torch.stack(
+        [torch.stack([zero, -z, y], -1), torch.stack([z, zero, -x], -1), torch.stack([-y, x, zero], -1)], -2
+    )
