@@ -1,0 +1,25 @@
+# swingopt main config.  Run: swingopt [key=value ...]   (swingopt --help lists the groups)
+defaults:
+  - swingopt_schema
+  - robot: jaxon
+  - keypose: table1
+  - _self_
+  - experiment: null
+
+# Stages to run; the stages they need are added automatically. Implemented: model, keypose.
+stages: [model, keypose]
+# Recompute stages even when their artefact in the run dir is up to date.
+force: false
+
+report:
+  enabled: true
+  filename: report.html
+
+hydra:
+  job:
+    chdir: false
+  run:
+    dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}
+  sweep:
+    dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    subdir: ${hydra.job.num}

@@ -1,0 +1,158 @@
+"""Structured configuration: Hydra's schema and the up-front validation of values.
+
+``SwingoptConf`` is registered in Hydra's ConfigStore as ``swingopt_schema`` and is
+the first entry of ``conf/config.yaml``'s defaults list, so Hydra rejects unknown
+keys and wrong types while composing. :func:`validate` then checks values (ranges,
+names) and returns the typed object; every failure is a
+:class:`~swingopt.pipeline.errors.ConfigError` naming the dotted key, the value and
+what is allowed.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Optional
+
+from hydra.core.config_store import ConfigStore
+from omegaconf import DictConfig, OmegaConf
+
+from swingopt.pipeline.errors import ConfigError
+
+#: Stages of the product, in data-flow order. Only some are implemented yet.
+PIPELINE_STAGES = ("model", "keypose", "offline", "patterns", "validate", "online")
+
+
+@dataclass
+class RacketConf:
+    """Racket geometry and mass (``robot.racket``); see :class:`swingopt.robots.racket.RacketSpec`."""
+
+    length: float = 0.685  # butt to tip [m]
+    mass: float = 0.300  # [kg]
+    head_length: float = 0.32  # [m]
+    head_width: float = 0.25  # [m]
+    handle_length: float = 0.20  # [m]
+    handle_radius: float = 0.0145  # [m]
+    frame_thickness: float = 0.02  # [m]
+    grip_offset: float = 0.09  # butt -> grip point [m]
+    sweet_spot_from_butt: float = 0.50  # [m]
+
+
+@dataclass
+class RacketMountConf:
+    """Racket frame in the hand frame (``robot.racket_mount``)."""
+
+    grip_xyz: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])  # [m]
+    grip_rpy_deg: list[float] = field(default_factory=lambda: [180.0, 0.0, 0.0])  # URDF rpy [deg]
+
+
+@dataclass
+class RobotConf:
+    """Which robot (``robot``): a built-in name, or any folder via ``dir``."""
+
+    name: str = "jaxon"
+    dir: Optional[str] = None  # robot folder with robot.yaml; null = built-in robots/<name>
+    racket: RacketConf = field(default_factory=RacketConf)
+    racket_mount: RacketMountConf = field(default_factory=RacketMountConf)
+
+
+@dataclass
+class FootConf:
+    """A fixed sole pose r_L / r_R: sole-centre position [m] and yaw [deg]; the sole is flat (roll = pitch = 0)."""
+
+    xyz: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    yaw_deg: float = 0.0
+
+
+@dataclass
+class FeetConf:
+    """Fixed sole poses (``keypose.feet``); ``from_initial_pose`` takes them from the initial key pose."""
+
+    from_initial_pose: bool = True
+    left: FootConf = field(default_factory=FootConf)
+    right: FootConf = field(default_factory=FootConf)
+
+
+@dataclass
+class KeyposeConf:
+    """Key-pose IK (``keypose``): Table I angles and the IK settings."""
+
+    pose_names: list[str] = field(default_factory=lambda: ["initial", "hitting", "final"])
+    angles_deg: dict[str, list[float]] = field(default_factory=dict)  # joint -> one angle per pose [deg]
+    held_joints: Optional[list[str]] = None  # null = robot.yaml held_joints (head, left arm)
+    weights: dict[str, float] = field(default_factory=dict)  # joint -> weight of its deviation (default 1)
+    feet: FeetConf = field(default_factory=FeetConf)
+    tolerance: float = 1e-10  # IK residual tolerance [m], [rad]
+    max_iterations: int = 100
+    render: bool = True  # TinyRenderer pictures of the poses
+
+
+@dataclass
+class ReportConf:
+    """HTML report (``report``)."""
+
+    enabled: bool = True
+    filename: str = "report.html"
+
+
+@dataclass
+class SwingoptConf:
+    """Top-level config (``conf/config.yaml``)."""
+
+    stages: list[str] = field(default_factory=lambda: ["model", "keypose"])
+    force: bool = False  # recompute stages even when their artefact is up to date
+    robot: RobotConf = field(default_factory=RobotConf)
+    keypose: KeyposeConf = field(default_factory=KeyposeConf)
+    report: ReportConf = field(default_factory=ReportConf)
+
+
+def register_configs() -> None:
+    """Register the schema with Hydra's ConfigStore (idempotent)."""
+    ConfigStore.instance().store(name="swingopt_schema", node=SwingoptConf)
+
+
+def _positive(key: str, value: Any) -> None:
+    if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value) or value <= 0:
+        raise ConfigError(key, value, "a finite number > 0")
+
+
+def validate(cfg: DictConfig | SwingoptConf) -> SwingoptConf:
+    """Check every value and return the typed config.
+
+    Raises:
+        ConfigError: naming the first invalid key.
+    """
+    conf: SwingoptConf = OmegaConf.to_object(cfg) if isinstance(cfg, DictConfig) else cfg
+    for name, value in vars(conf.robot.racket).items():
+        _positive(f"robot.racket.{name}", value)
+    for name in ("grip_xyz", "grip_rpy_deg"):
+        v = getattr(conf.robot.racket_mount, name)
+        if len(v) != 3:
+            raise ConfigError(f"robot.racket_mount.{name}", list(v), "a list of 3 numbers")
+    kp = conf.keypose
+    if len(kp.pose_names) != 3 or len(set(kp.pose_names)) != 3:
+        raise ConfigError("keypose.pose_names", list(kp.pose_names), "three distinct names (initial, hitting, final)")
+    for joint, angles in kp.angles_deg.items():
+        if len(angles) != 3:
+            raise ConfigError(f"keypose.angles_deg.{joint}", list(angles), "a list of 3 angles [deg], one per pose")
+        for a in angles:
+            if not math.isfinite(a):
+                raise ConfigError(f"keypose.angles_deg.{joint}", list(angles), "finite angles [deg]")
+    for joint, w in kp.weights.items():
+        if not (math.isfinite(w) and w >= 0):
+            raise ConfigError(f"keypose.weights.{joint}", w, "a finite number >= 0")
+    _positive("keypose.tolerance", kp.tolerance)
+    if kp.tolerance > 1e-4:
+        raise ConfigError("keypose.tolerance", kp.tolerance, "<= 1e-4 (m and rad)")
+    if kp.max_iterations < 1:
+        raise ConfigError("keypose.max_iterations", kp.max_iterations, "an integer >= 1")
+    for side in ("left", "right"):
+        foot = getattr(kp.feet, side)
+        if len(foot.xyz) != 3:
+            raise ConfigError(f"keypose.feet.{side}.xyz", list(foot.xyz), "a list of 3 numbers [m]")
+    for s in conf.stages:
+        if s not in PIPELINE_STAGES:
+            raise ConfigError("stages", s, list(PIPELINE_STAGES))
+    if not conf.report.filename.endswith(".html") or "/" in conf.report.filename:
+        raise ConfigError("report.filename", conf.report.filename, "a file name ending in .html (no folder)")
+    return conf
