@@ -10,6 +10,10 @@ defaults:
 stages: [model, keypose]
 # Recompute stages even when their artefact in the run dir is up to date.
 force: false
+# Use existing artefacts instead of running their stages, e.g. inputs.model=/path/to/model.mcap
+inputs:
+  model: null
+  keypose: null
 
 report:
   enabled: true

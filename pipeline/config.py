@@ -96,11 +96,28 @@ class ReportConf:
 
 
 @dataclass
+class InputsConf:
+    """Existing artefacts to use instead of running their stage (``inputs.<stage>=/path/<stage>.mcap``)."""
+
+    model: Optional[str] = None
+    keypose: Optional[str] = None
+    offline: Optional[str] = None
+    patterns: Optional[str] = None
+    validate: Optional[str] = None
+    online: Optional[str] = None
+
+    def given(self) -> dict[str, str]:
+        """Stage -> path of the artefacts that are set."""
+        return {k: v for k, v in vars(self).items() if v}
+
+
+@dataclass
 class SwingoptConf:
     """Top-level config (``conf/config.yaml``)."""
 
     stages: list[str] = field(default_factory=lambda: ["model", "keypose"])
     force: bool = False  # recompute stages even when their artefact is up to date
+    inputs: InputsConf = field(default_factory=InputsConf)
     robot: RobotConf = field(default_factory=RobotConf)
     keypose: KeyposeConf = field(default_factory=KeyposeConf)
     report: ReportConf = field(default_factory=ReportConf)

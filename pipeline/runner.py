@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from swingopt.pipeline import __version__
-from swingopt.pipeline.artefacts import ArtefactWriter, Provenance, file_digest, read_provenance
+from swingopt.pipeline.artefacts import ArtefactWriter, Provenance, file_digest, read_artefact, read_provenance
 from swingopt.pipeline.atomic import remove_stale_tmp
 from swingopt.pipeline.config import PIPELINE_STAGES, SwingoptConf
 from swingopt.pipeline.errors import StageError
@@ -56,8 +56,13 @@ class RunResult:
     records: list[StageRecord]
 
 
-def plan(requested: list[str], registry: dict[str, type]) -> list[str]:
+def plan(requested: list[str], registry: dict[str, type], provided: tuple[str, ...] = ()) -> list[str]:
     """Requested stages plus everything they need, in dependency order.
+
+    Args:
+        requested: stage names asked for.
+        registry: stage classes by name.
+        provided: stages whose artefacts are given (``inputs``): not run, and their own inputs are not needed.
 
     Raises:
         StageError: an unknown or not yet implemented stage, or a dependency cycle.
@@ -66,7 +71,7 @@ def plan(requested: list[str], registry: dict[str, type]) -> list[str]:
     visiting: set[str] = set()
 
     def visit(name: str) -> None:
-        if name in order:
+        if name in order or name in provided:
             return
         if name not in registry:
             problem = "is not implemented yet" if name in PIPELINE_STAGES else "is unknown"
@@ -124,7 +129,12 @@ def run_stages(conf: SwingoptConf, conf_dict: dict[str, Any], run_dir: Path, reg
     run_dir.mkdir(parents=True, exist_ok=True)
     for stale in remove_stale_tmp(run_dir):
         log.warning("removed %s, left by an interrupted run", stale.name)
-    order = plan(list(conf.stages), registry)
+    provided = {}
+    for name, given in conf.inputs.given().items():
+        art = read_artefact(given, expected_stage=name)  # raises ArtefactError: truncated, foreign, wrong stage
+        provided[name] = art.path.resolve()
+        log.info("input %s: %s (given, not recomputed)", name, provided[name])
+    order = plan(list(conf.stages), registry, tuple(provided))
     stages = {name: registry[name]() for name in order}
     for name in order:  # check every stage's config before any artefact is written
         stages[name].preflight(conf)
@@ -132,8 +142,8 @@ def run_stages(conf: SwingoptConf, conf_dict: dict[str, Any], run_dir: Path, reg
     records = []
     for k, name in enumerate(order, 1):
         stage = stages[name]
-        inputs = {dep: run_dir / f"{dep}.mcap" for dep in stage.requires}
-        digests = {p.name: file_digest(p) for p in inputs.values()}
+        inputs = {dep: provided.get(dep, run_dir / f"{dep}.mcap") for dep in stage.requires}
+        digests = {dep: file_digest(p) for dep, p in inputs.items()}
         fp = fingerprint(name, conf_dict, stage.config_keys, digests)
         path = run_dir / f"{name}.mcap"
         prov = read_provenance(path)

@@ -1,0 +1,36 @@
+"""Shared fixtures: the assembled JAXON + racket model and one full pipeline run."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from swingopt.pipeline.config import RobotConf
+
+
+def swingopt_cmd(*args: str, cwd: Path, timeout: float = 300, env_extra: dict | None = None) -> subprocess.CompletedProcess:
+    """Run the ``swingopt`` CLI (as ``python -m swingopt.pipeline.cli``) and capture its output."""
+    env = {**os.environ, "HYDRA_FULL_ERROR": "1", **(env_extra or {})}
+    return subprocess.run([sys.executable, "-m", "swingopt.pipeline.cli", *args], cwd=cwd, capture_output=True,
+                          text=True, timeout=timeout, env=env)
+
+
+@pytest.fixture(scope="session")
+def swing_model():
+    from swingopt.robots.loader import build_swing_model
+
+    return build_swing_model(RobotConf())
+
+
+@pytest.fixture(scope="session")
+def pipeline_run(tmp_path_factory) -> Path:
+    """Run dir of one default ``swingopt`` run (model, keypose, report)."""
+    base = tmp_path_factory.mktemp("pipeline")
+    run_dir = base / "run"
+    proc = swingopt_cmd(f"hydra.run.dir={run_dir}", cwd=base)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    return run_dir
