@@ -1,0 +1,1 @@
+"""Offline swing optimisation (paper Sec. III)."""
