@@ -36,6 +36,7 @@ class RacketConf:
     frame_thickness: float = 0.02  # [m]
     grip_offset: float = 0.09  # butt -> grip point [m]
     sweet_spot_from_butt: float = 0.50  # [m]
+    handle_mass: float = 0.10  # grip + butt + shaft [kg]; sets the balance point (0.342 m from the butt)
 
 
 @dataclass

@@ -21,18 +21,19 @@ Geometry (every part is a closed, watertight solid):
   whose outer edge reaches the tip, plus a flat string-bed plate
   (:data:`STRING_BED_THICKNESS` thick) filling the ring's inner ellipse.
 
-Mass properties are computed per part with trimesh at a shared uniform density,
-scaled so the total equals ``spec.mass``, and combined with the parallel-axis
-theorem. Where the throat beams meet the handle and the ring their volumes
-overlap by a few cm^3; the overlap is counted once per part (a small modelling
-approximation, consistent with the mass properties of the concatenated mesh).
+Mass properties are computed per part with trimesh and combined with the
+parallel-axis theorem. The handle part carries ``spec.handle_mass`` (grip, butt cap
+and shaft); the rest of the mass is spread at one uniform density over throat, head
+frame and strings. Where the throat beams meet the handle and the ring their
+volumes overlap by a few cm^3; the overlap is counted once per part (a small
+modelling approximation).
 
-Measured with the default :class:`RacketSpec` (0.300 kg, 0.685 m): the balance
-point (COM) lies 0.404 m from the butt, i.e. head-heavy compared with a real
-racket (about 0.32-0.36 m), because the model has uniform density and no extra
-handle/grip mass. Principal inertias about the COM are about
-[1.27e-3, 9.82e-3, 1.11e-2] kg m^2 (about x, y, z; the COM
-axes are principal by symmetry).
+Measured with the default :class:`RacketSpec` (0.300 kg, 0.685 m, handle 0.10 kg):
+the balance point (COM) lies 0.342 m from the butt, as for a real racket (about
+0.32-0.36 m); principal inertias about the COM are about [1.02e-3, 1.25e-2,
+1.35e-2] kg m^2 (about x, y, z; the COM axes are principal by symmetry). With a
+uniform density (handle_mass 0.050 kg) the racket would balance at 0.404 m,
+head-heavy.
 """
 
 from __future__ import annotations
@@ -75,6 +76,8 @@ class RacketSpec:
         frame_thickness: head frame and throat beam cross-section size [m].
         grip_offset: butt to grip point (origin of the racket frame) [m].
         sweet_spot_from_butt: sweet spot distance from the butt along the axis [m].
+        handle_mass: mass of the handle part (grip, butt cap, shaft) [kg]; the rest of
+            ``mass`` is spread uniformly over throat, head frame and strings.
     """
 
     length: float = 0.685
@@ -86,6 +89,7 @@ class RacketSpec:
     frame_thickness: float = 0.02
     grip_offset: float = 0.09
     sweet_spot_from_butt: float = 0.50
+    handle_mass: float = 0.10
 
     def validate(self) -> None:
         """Check the spec is physically consistent.
@@ -116,6 +120,8 @@ class RacketSpec:
             raise ConfigError(
                 f"{KEY_PREFIX}.frame_thickness", self.frame_thickness, f"> string bed thickness {STRING_BED_THICKNESS}"
             )
+        if self.handle_mass >= self.mass:
+            raise ConfigError(f"{KEY_PREFIX}.handle_mass", self.handle_mass, f"< mass = {self.mass}")
         lo, hi = self.length - self.head_length, self.length
         if not lo < self.sweet_spot_from_butt < hi:
             raise ConfigError(
@@ -152,7 +158,7 @@ class RacketModel:
         sweet_spot: (3,) sweet spot [m].
         face_normal: (3,) unit face normal, ``(0, 0, 1)``.
         parts: part name -> watertight part mesh (handle, throat, frame, strings).
-        density: uniform density used for every part [kg/m^3].
+        density: density of throat, head frame and strings [kg/m^3] (the handle's follows from ``spec.handle_mass``).
     """
 
     spec: RacketSpec
@@ -284,15 +290,17 @@ def build_racket(spec: RacketSpec) -> RacketModel:
     spec.validate()
     parts = build_parts(spec)
     vols = {k: float(m.volume) for k, m in parts.items()}
-    density = spec.mass / sum(vols.values())
-    masses = {k: density * v for k, v in vols.items()}
+    rest = sum(v for k, v in vols.items() if k != "handle")
+    density = (spec.mass - spec.handle_mass) / rest
+    densities = {k: (spec.handle_mass / vols["handle"] if k == "handle" else density) for k in parts}
+    masses = {k: densities[k] * v for k, v in vols.items()}
     coms = {k: np.asarray(m.center_mass, dtype=float) for k, m in parts.items()}
     com = sum(masses[k] * coms[k] for k in parts) / spec.mass
     inertia = np.zeros((3, 3))
     for k, m in parts.items():
         d = coms[k] - com
         # trimesh's moment_inertia is about the part COM at unit density
-        inertia += density * np.asarray(m.moment_inertia) + masses[k] * (d @ d * np.eye(3) - np.outer(d, d))
+        inertia += densities[k] * np.asarray(m.moment_inertia) + masses[k] * (d @ d * np.eye(3) - np.outer(d, d))
     inertia = (inertia + inertia.T) / 2.0
     mesh = trimesh.util.concatenate(list(parts.values()))
     return RacketModel(

@@ -20,7 +20,7 @@ def model():
 
 def test_mass_equals_spec(model):
     assert model.mass == pytest.approx(0.300, rel=1e-9)
-    heavy = build_racket(RacketSpec(mass=0.345))
+    heavy = build_racket(RacketSpec(mass=0.345, handle_mass=0.115))
     assert heavy.mass == pytest.approx(0.345, rel=1e-9)
     assert heavy.inertia == pytest.approx(model.inertia * 0.345 / 0.300, rel=1e-9)
 
@@ -35,8 +35,8 @@ def test_mesh_watertight_and_length(model):
 
 def test_com_on_axis_and_balance(model):
     assert abs(model.com[1]) < 1e-9 and abs(model.com[2]) < 1e-9
-    # balance point between the handle end and the tip, inside the head's lower half
-    assert 0.30 < model.balance_from_butt < 0.45
+    # a real racket balances 0.32-0.36 m from the butt; the default handle mass puts it there
+    assert 0.32 < model.balance_from_butt < 0.36
 
 
 def test_inertia_symmetric_positive_definite(model):
@@ -65,7 +65,12 @@ def test_handle_inertia_matches_solid_cylinder(model):
     np.testing.assert_allclose(handle.center_mass, [h / 2 - spec.grip_offset, 0, 0], atol=1e-12)
 
 
-def test_combined_inertia_matches_concatenated_mesh(model):
+def test_combined_inertia_matches_concatenated_mesh():
+    """Golden case: with the handle's share of the mass equal to its share of the volume the density is
+    uniform, and the mass properties equal trimesh's for the concatenated mesh."""
+    parts = build_parts(RacketSpec())
+    share = parts["handle"].volume / sum(p.volume for p in parts.values())
+    model = build_racket(RacketSpec(handle_mass=0.300 * share))
     whole = model.mesh.copy()
     whole.density = model.mass / whole.volume
     assert whole.mass == pytest.approx(model.mass, rel=1e-9)
@@ -76,9 +81,9 @@ def test_combined_inertia_matches_concatenated_mesh(model):
 def test_combined_inertia_about_grip_by_point_masses(model):
     """Independent check: inertia about the grip from per-part trimesh values at the origin."""
     total = np.zeros((3, 3))
-    for part in build_parts(model.spec).values():
+    for name, part in build_parts(model.spec).items():
         part = part.copy()
-        part.density = model.density
+        part.density = model.spec.handle_mass / part.volume if name == "handle" else model.density
         c = np.asarray(part.center_mass)
         total += part.moment_inertia + part.mass * (c @ c * np.eye(3) - np.outer(c, c))
     c = model.com

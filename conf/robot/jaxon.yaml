@@ -12,6 +12,7 @@ racket:
   frame_thickness: 0.02
   grip_offset: 0.09
   sweet_spot_from_butt: 0.50
+  handle_mass: 0.10
 racket_mount:
   grip_xyz: [0.0, 0.0, 0.0]
   grip_rpy_deg: [180.0, 0.0, 0.0]
