@@ -26,7 +26,7 @@ from swingopt.pipeline.errors import ArtefactError
 from swingopt.reports.sections import Section, renderer_for
 from swingopt.reports.sections.generic import provenance_html
 
-STAGE_ORDER: tuple[str, ...] = ("keypose", "offline", "patterns", "validate", "online")
+STAGE_ORDER: tuple[str, ...] = ("model", "keypose", "offline", "patterns", "validate", "online")
 """Pipeline order of the stages; unknown stages follow, alphabetically."""
 
 REPORT_NAME = "report.html"

@@ -101,3 +101,19 @@ def test_screenshot_is_not_blank(report: Path, tmp_path: Path) -> None:
     # A uniform page has a handful of distinct (filtered) byte values; a rendered one has nearly all 256.
     assert len(set(pixels)) > 128
     shutil.copyfile(shot, SHOT_COPY)
+
+
+def test_real_pipeline_report_renders_without_errors(pipeline_run: Path, tmp_path: Path) -> None:
+    """The report of an actual ``swingopt`` run (model + keypose) renders every plot with no script error."""
+    report = pipeline_run / "report.html"
+    html = report.read_text(encoding="utf-8")
+    n_figures = html.count('class="plotly-graph-div"')
+    assert n_figures >= 3
+    assert 'id="stage-model"' in html or "stage-model" in html
+    dom = _run_chromium(tmp_path, "--dump-dom", report.resolve().as_uri()).stdout
+    body = re.search(r"<body[^>]*>", dom)
+    errors = re.search(r'<pre id="js-errors">(.*?)</pre>', dom, re.S)
+    assert errors is not None and errors.group(1).strip() == "", errors.group(1) if errors else dom[:500]
+    assert 'data-status="ok"' in body.group(0), body.group(0)
+    assert _rendered_plots(dom) == n_figures
+    assert dom.count("<img") >= 3  # the three TinyRenderer pose pictures
