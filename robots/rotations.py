@@ -43,14 +43,20 @@ def rpy_rate_basis(rpy: torch.Tensor) -> torch.Tensor:
 
 
 def rotation_log(m: torch.Tensor) -> torch.Tensor:
-    """Rotation vector (..., 3) [rad] of rotation matrices (..., 3, 3) (axis * angle), valid for angles < pi."""
-    cos = ((m[..., 0, 0] + m[..., 1, 1] + m[..., 2, 2] - 1) / 2).clamp(-1.0, 1.0)
-    angle = torch.acos(cos)
+    """Rotation vector (..., 3) [rad] of rotation matrices (..., 3, 3) (axis * angle), valid for angles < pi.
+
+    Differentiable everywhere below pi, including at the identity (no NaN gradients):
+    with v = vee(R - R^T) = 2 sin(angle) axis, small angles use the series
+    log R = v (1/2 + |v|^2 / 48 + ...).
+    """
+    cos = (m[..., 0, 0] + m[..., 1, 1] + m[..., 2, 2] - 1) / 2
     v = torch.stack([m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1]], -1)
-    sin = torch.sin(angle)
-    # angle / (2 sin angle) -> 1/2 as angle -> 0 (series expansion near zero)
-    small = angle < 1e-6
-    factor = torch.where(small, 0.5 + angle**2 / 12, angle / (2 * torch.where(small, torch.ones_like(sin), sin)))
+    vsq = (v * v).sum(-1)
+    small = vsq < 1e-12
+    safe = torch.where(small, torch.ones_like(vsq), vsq)
+    sin = torch.sqrt(safe) / 2
+    angle = torch.atan2(sin, cos)
+    factor = torch.where(small, 0.5 + vsq / 48, angle / (2 * sin))
     return v * factor.unsqueeze(-1)
 
 

@@ -1,0 +1,334 @@
+"""The offline swing NLP of Sec. III: Eq. 9 subject to Eqs. 10-15, with exact torch derivatives.
+
+Decision variables (Eq. 1): the control points P (m, K) of all K = 6 + n_joints DoF
+(root first, see :mod:`swingopt.robots.model`) and the hitting time t_h. Eq. 10's
+start and end conditions are eliminated (:mod:`.boundary`): the optimiser sees
+``x = [vec(Z), t_h]`` with ``P = P_part + N Z``.
+
+Families of constraints (``c(x) >= 0`` for inequalities, ``c(x) = 0`` for equalities):
+
+================  ==========================================================  ==========
+family            meaning                                                     paper
+================  ==========================================================  ==========
+``hit_pose``      theta(t_h) = theta_h for all K DoF (equality)                Eq. 10
+``joint_position``  lower <= p_{j,i} <= upper (convex hull, holds for all t)    Eq. 12
+``joint_velocity``  |q_{j,i}| <= velocity limit, q = Eq. 8 difference points    Eq. 12
+``sole``          each sole's position and rotation within a band of its       Eq. 11
+                  fixed pose at every grid time
+``zmp``           ZMP (full dynamics) at least zmp_margin inside every edge     Eqs. 14-15
+                  of the support polygon at every grid time
+``collision``     capsule distance of each pair >= collision_margin            Eq. 13
+================  ==========================================================  ==========
+
+Per-sample families depend on the state (q, q', q'') at one grid time only, so their
+Jacobians come from one backward pass per output row over the whole grid (the
+gradient of the sum of a row over the grid is the stack of per-sample gradients),
+chained through the constant basis matrices: d c(t) / d Z = sum_o dc/dq^(o)(t) B_o(t) N.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from swingopt.robots.assembly import SWEET_SPOT_FRAME
+from swingopt.robots.loader import SwingModel
+from swingopt.robots.rotations import rotation_log
+from swingopt.robots.support import SolePose, SupportPolygon
+from swingopt.stages.offline.boundary import BoundaryElimination, eliminate_boundary
+from swingopt.stages.offline.bspline import UniformBSpline
+
+DT = torch.float64
+
+
+@dataclass(frozen=True)
+class ProblemSettings:
+    """Settings of the NLP (config ``offline``).
+
+    Attributes:
+        n_ctrl: m, control points per DoF.
+        degree: n, spline degree.
+        duration: t_f [s].
+        weight: w of Eq. 9.
+        grid_rate_hz: rate of the constraint grid for Eqs. 11, 13, 14 [Hz].
+        sole_band_m: half-width of the band around each sole position [m].
+        sole_band_rad: half-width of the band around each sole rotation [rad].
+        zmp_margin: epsilon_b [m].
+        collision_margin: epsilon_c [m].
+        hit_time_bounds: allowed range of t_h [s].
+        use_zmp, use_collision: switch families on or off.
+    """
+
+    n_ctrl: int = 14
+    degree: int = 5
+    duration: float = 2.6
+    weight: float = 0.999995
+    grid_rate_hz: float = 40.0
+    sole_band_m: float = 1e-4
+    sole_band_rad: float = 2e-4
+    zmp_margin: float = 0.02
+    collision_margin: float = 0.03
+    hit_time_bounds: tuple[float, float] = (0.6, 2.0)
+    use_zmp: bool = True
+    use_collision: bool = True
+
+
+@dataclass
+class FamilyEval:
+    """Values (>= 0 satisfied for inequalities) and Jacobian of one constraint family.
+
+    Attributes:
+        name: family name.
+        values: (n,) constraint values.
+        jac: (n, n_x) Jacobian w.r.t. x.
+        times: (n,) grid time of each row [s] (nan for rows without a time).
+        labels: (n,) what each row constrains (joint, sole axis, edge ...).
+    """
+
+    name: str
+    values: np.ndarray
+    jac: np.ndarray
+    times: np.ndarray
+    labels: list[str] = field(default_factory=list)
+
+
+class SwingProblem:
+    """Objective, constraints and their exact derivatives for one swing.
+
+    Args:
+        sm: the swing model.
+        key_poses: (3, K) theta_0, theta_h, theta_f.
+        soles: fixed sole poses by side.
+        settings: problem settings.
+        zmp_fn: ``(q, qd, qdd) -> (T, 2)`` ZMP from full dynamics (None: no ZMP family).
+        capsule_fn: ``q -> (T, n_pairs)`` pair distances (None: no collision family).
+    """
+
+    def __init__(self, sm: SwingModel, key_poses: np.ndarray, soles: dict[str, SolePose], settings: ProblemSettings,
+                 zmp_fn: Callable | None = None, capsule_fn: Callable | None = None, pair_names: list[str] | None = None) -> None:
+        self.sm, self.km, self.s = sm, sm.kinematics, settings
+        self.key_poses = np.asarray(key_poses, float)
+        self.K = self.km.n_dof
+        self.spline = UniformBSpline(settings.n_ctrl, settings.degree, settings.duration)
+        self.elim: BoundaryElimination = eliminate_boundary(self.spline, self.key_poses[0], self.key_poses[2])
+        self.nz = self.elim.n_free * self.K
+        self.n_x = self.nz + 1
+        self.soles = soles
+        poly = SupportPolygon.of(soles["left"], soles["right"], sm.desc.soles["left"], sm.desc.soles["right"])
+        self.polygon = poly
+        hull = torch.as_tensor(poly.hull, dtype=DT)
+        edge = torch.roll(hull, -1, 0) - hull
+        self.edge_normals = torch.stack([-edge[:, 1], edge[:, 0]], 1) / edge.norm(dim=1, keepdim=True)  # inward
+        self.edge_offsets = (self.edge_normals * hull).sum(1)
+        self.zmp_fn, self.capsule_fn, self.pair_names = zmp_fn, capsule_fn, pair_names or []
+
+        n_grid = int(np.ceil(settings.duration * settings.grid_rate_hz)) + 1
+        self.grid = torch.linspace(0.0, settings.duration, n_grid, dtype=DT)
+        self.basis_n = [self.spline.basis(self.grid, o) @ self.elim.null for o in range(3)]  # (T, m-6) each
+        self.basis_part = [self.spline.basis(self.grid, o) @ self.elim.particular for o in range(3)]  # (T, K)
+        self.jerk_gram = self.spline.jerk_gram()
+        self._linear = self._linear_constraints()
+
+    # ------------------------------------------------------------------ variables
+    def unpack(self, x) -> tuple[torch.Tensor, torch.Tensor]:
+        """Z (m-6, K) and t_h (scalar tensor) from x (n_x,)."""
+        x = torch.as_tensor(x, dtype=DT)
+        return x[: self.nz].reshape(self.elim.n_free, self.K), x[self.nz]
+
+    def control_points(self, x) -> torch.Tensor:
+        z, _ = self.unpack(x)
+        return self.elim.control_points(z)
+
+    def pack(self, p: torch.Tensor, t_h: float) -> np.ndarray:
+        return np.r_[self.elim.coordinates(torch.as_tensor(p, dtype=DT)).reshape(-1).numpy(), t_h]
+
+    # ------------------------------------------------------------------ objective (Eq. 9)
+    def racket_normal_speed(self, p: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
+        """n^T J(theta(t)) theta'(t) [m/s] at times t (T,)."""
+        q = self.spline.evaluate(p, t.reshape(-1))
+        qd = self.spline.evaluate(p, t.reshape(-1), 1)
+        poses = self.km.link_poses(q, [SWEET_SPOT_FRAME, self.km.root_link] + self._ancestor_frames())
+        jac = self.km.jacobian(q, SWEET_SPOT_FRAME, poses=poses)
+        n = poses[SWEET_SPOT_FRAME][:, :3, 2]
+        return torch.einsum("bi,bij,bj->b", n, jac[:, :3], qd)
+
+    def _ancestor_frames(self) -> list[str]:
+        km = self.km
+        return [km._joint_child[i] for i in km._ancestors[SWEET_SPOT_FRAME]]
+
+    def objective(self, x) -> tuple[float, np.ndarray]:
+        """f(x) of Eq. 9 and its gradient."""
+        xt = torch.tensor(np.asarray(x, float), dtype=DT, requires_grad=True)
+        z, t_h = self.unpack(xt)
+        p = self.elim.control_points(z)
+        speed = self.racket_normal_speed(p, t_h.reshape(1))[0]
+        jerk = torch.einsum("ik,ij,jk->", p, self.jerk_gram, p)
+        f = -self.s.weight * speed + (1 - self.s.weight) * jerk
+        (g,) = torch.autograd.grad(f, xt)
+        return float(f.detach()), g.numpy()
+
+    # ------------------------------------------------------------------ equality (Eq. 10, hit)
+    def hit_pose(self, x) -> FamilyEval:
+        """theta(t_h) - theta_h (K,) and its Jacobian."""
+        z, t_h = self.unpack(x)
+        p = self.elim.control_points(z)
+        t = t_h.reshape(1)
+        b0 = self.spline.basis(t, 0)[0]
+        val = (b0 @ p - torch.as_tensor(self.key_poses[1], dtype=DT)).numpy()
+        jac = np.zeros((self.K, self.n_x))
+        bn = (b0 @ self.elim.null).numpy()  # (m-6,)
+        for k in range(self.K):
+            jac[k, k : self.nz : self.K] = bn
+        jac[:, -1] = (self.spline.basis(t, 1)[0] @ p).numpy()
+        return FamilyEval("hit_pose", val, jac, np.full(self.K, float(t_h)), list(self.km.dof_names))
+
+    # ------------------------------------------------------------------ linear inequalities (Eq. 12)
+    def _linear_constraints(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[str], list[str]]:
+        """Rows A x + b >= 0 for joint position and velocity limits on the control / difference points."""
+        km, m, K = self.km, self.s.n_ctrl, self.K
+        null = self.elim.null.numpy()
+        part = self.elim.particular.numpy()
+        d1 = self.spline.difference_matrix(1).numpy()
+        rows, offs, fams, labels = [], [], [], []
+        for k in range(6, K):
+            j = k - 6
+            name = km.joint_names[j]
+            lo, hi, v = km.limits.lower[j], km.limits.upper[j], km.limits.velocity[j]
+            for mat, ppart, bounds, fam in ((null, part[:, k], (lo, hi), "joint_position"), (d1 @ null, d1 @ part[:, k], (-v, v), "joint_velocity")):
+                for i in range(mat.shape[0]):
+                    row = np.zeros(self.n_x)
+                    row[k : self.nz : K] = mat[i]
+                    rows += [row, -row]
+                    offs += [ppart[i] - bounds[0], bounds[1] - ppart[i]]
+                    fams += [fam, fam]
+                    labels += [f"{name}[{i}] lower", f"{name}[{i}] upper"]
+        return np.array(rows), np.array(offs), fams, labels
+
+    def linear(self, x) -> list[FamilyEval]:
+        a, b, fams, labels = self._linear
+        val = a @ np.asarray(x, float) + b
+        out = []
+        for fam in ("joint_position", "joint_velocity"):
+            idx = [i for i, f in enumerate(fams) if f == fam]
+            out.append(FamilyEval(fam, val[idx], a[idx], np.full(len(idx), np.nan), [labels[i] for i in idx]))
+        return out
+
+    # ------------------------------------------------------------------ per-sample families
+    def grid_state(self, z: torch.Tensor) -> list[torch.Tensor]:
+        """q, q', q'' on the grid, each (T, K)."""
+        return [self.basis_part[o] + self.basis_n[o] @ z for o in range(3)]
+
+    def _per_sample(self, name: str, fn: Callable, z: torch.Tensor, orders: tuple[int, ...], labels: list[str]) -> tuple[torch.Tensor, torch.Tensor]:
+        """Values (T, r) and Jacobian (T, r, n_x) of a per-sample function of (q, q', q'')."""
+        states = [s.detach().requires_grad_(o in orders) for o, s in enumerate(self.grid_state(z))]
+        out = fn(*states)  # (T, r)
+        t, r = out.shape
+        jac = torch.zeros(t, r, self.elim.n_free, self.K, dtype=DT)
+        inputs = [states[o] for o in orders]
+        for j in range(r):
+            grads = torch.autograd.grad(out[:, j].sum(), inputs, retain_graph=j < r - 1)
+            for o, g in zip(orders, grads):
+                jac[:, j] += torch.einsum("tk,ti->tik", g, self.basis_n[o])
+        full = torch.zeros(t, r, self.n_x, dtype=DT)
+        full[:, :, : self.nz] = jac.reshape(t, r, -1)
+        return out.detach(), full
+
+    def _sole_residual(self, q, qd, qdd) -> torch.Tensor:
+        poses = self.km.link_poses(q, [self.soles["left"].frame, self.soles["right"].frame])
+        res = []
+        for side in ("left", "right"):
+            sp = self.soles[side]
+            t = poses[sp.frame]
+            res.append(t[:, :3, 3] - torch.as_tensor(sp.position, dtype=DT))
+            res.append(rotation_log(t[:, :3, :3] @ torch.as_tensor(sp.rotation, dtype=DT).T))
+        return torch.cat(res, 1)  # (T, 12)
+
+    def sole(self, z: torch.Tensor) -> FamilyEval:
+        """Band constraints of Eq. 11: band - |residual| >= 0 per component and grid time."""
+        axes = [f"{side} {kind} {a}" for side in ("left", "right") for kind in ("pos", "rot") for a in "xyz"]
+        val, jac = self._per_sample("sole", self._sole_residual, z, (0,), axes)
+        band = torch.tensor(([self.s.sole_band_m] * 3 + [self.s.sole_band_rad] * 3) * 2, dtype=DT)
+        values = torch.cat([band - val, band + val], 1)
+        jacs = torch.cat([-jac, jac], 1)
+        t = self.grid.numpy()
+        labels = [f"{a} upper" for a in axes] + [f"{a} lower" for a in axes]
+        return FamilyEval("sole", values.reshape(-1).numpy(), jacs.reshape(-1, self.n_x).numpy(),
+                          np.repeat(t, values.shape[1]), labels * len(t))
+
+    def zmp(self, z: torch.Tensor) -> FamilyEval:
+        """Eq. 14: inward distance of the ZMP to every support-polygon edge minus epsilon_b, >= 0."""
+        val, jac = self._per_sample("zmp", self.zmp_fn, z, (0, 1, 2), ["x", "y"])
+        dist = val @ self.edge_normals.T - self.edge_offsets - self.s.zmp_margin  # (T, E)
+        djac = torch.einsum("ek,tkx->tex", self.edge_normals, jac)
+        t = self.grid.numpy()
+        labels = [f"edge {e}" for e in range(dist.shape[1])]
+        return FamilyEval("zmp", dist.reshape(-1).numpy(), djac.reshape(-1, self.n_x).numpy(), np.repeat(t, dist.shape[1]), labels * len(t))
+
+    def collision(self, z: torch.Tensor) -> FamilyEval:
+        """Eq. 13: pair distance minus epsilon_c, >= 0."""
+        val, jac = self._per_sample("collision", lambda q, qd, qdd: self.capsule_fn(q), z, (0,), self.pair_names)
+        dist = val - self.s.collision_margin
+        t = self.grid.numpy()
+        return FamilyEval("collision", dist.reshape(-1).numpy(), jac.reshape(-1, self.n_x).numpy(), np.repeat(t, dist.shape[1]), self.pair_names * len(t))
+
+    def inequalities(self, x) -> list[FamilyEval]:
+        """Every inequality family at x."""
+        z, _ = self.unpack(x)
+        fams = self.linear(x) + [self.sole(z)]
+        if self.s.use_zmp and self.zmp_fn is not None:
+            fams.append(self.zmp(z))
+        if self.s.use_collision and self.capsule_fn is not None:
+            fams.append(self.collision(z))
+        return fams
+
+    def sole_residuals(self, x) -> tuple[np.ndarray, np.ndarray]:
+        """Raw sole residuals (T * 12,) and their Jacobian (T * 12, n_x) at x (for restoration)."""
+        z, _ = self.unpack(x)
+        val, jac = self._per_sample("sole", self._sole_residual, z, (0,), [])
+        return val.reshape(-1).numpy(), jac.reshape(-1, self.n_x).numpy()
+
+    def leg_columns(self) -> np.ndarray:
+        """Indices in x of the root and leg DoF coefficients."""
+        names = self.km.dof_names
+        dofs = [k for k, n in enumerate(names) if k < 6 or n.startswith(("RLEG", "LLEG"))]
+        return np.array(sorted(j * self.K + k for j in range(self.elim.n_free) for k in dofs))
+
+    def restore_soles(self, x, iterations: int = 8) -> np.ndarray:
+        """Gauss-Newton on the sole residuals over the root and leg coefficients, keeping theta(t_h) = theta_h.
+
+        Brings a warm start close to Eq. 11 so that SLSQP's first linearisation is compatible.
+        """
+        x = np.array(x, float)
+        cols = self.leg_columns()
+        for _ in range(iterations):
+            r, jac = self.sole_residuals(x)
+            hit = self.hit_pose(x)
+            a = np.vstack([jac[:, cols], 1e3 * hit.jac[:, cols]])
+            b = -np.r_[r, 1e3 * hit.values]
+            step, *_ = np.linalg.lstsq(a, b, rcond=None)
+            x[cols] += step
+            if np.max(np.abs(r)) < 1e-6:
+                break
+        return x
+
+    # ------------------------------------------------------------------ warm start
+    def warm_start(self, t_h: float) -> np.ndarray:
+        """Minimum-jerk B-spline through the three key poses (hit at ``t_h``), as x."""
+        null, part = self.elim.null, self.elim.particular
+        g = null.T @ self.jerk_gram @ null  # (m-6, m-6)
+        b = self.spline.basis(torch.tensor([t_h], dtype=DT), 0)[0] @ null  # (m-6,)
+        kkt = torch.zeros(self.elim.n_free + 1, self.elim.n_free + 1, dtype=DT)
+        kkt[:-1, :-1] = 2 * g
+        kkt[:-1, -1] = b
+        kkt[-1, :-1] = b
+        z = torch.zeros(self.elim.n_free, self.K, dtype=DT)
+        b0p = self.spline.basis(torch.tensor([t_h], dtype=DT), 0)[0] @ part  # (K,)
+        for k in range(self.K):
+            rhs = torch.zeros(self.elim.n_free + 1, dtype=DT)
+            rhs[:-1] = -2 * (null.T @ self.jerk_gram @ part[:, k])
+            rhs[-1] = self.key_poses[1, k] - b0p[k]
+            z[:, k] = torch.linalg.solve(kkt, rhs)[:-1]
+        return np.r_[z.reshape(-1).numpy(), t_h]
