@@ -256,3 +256,184 @@ def joint_deviation_figure(
         legend={"orientation": "h", "y": 1.08},
     )
     return fig
+
+
+# --------------------------------------------------------------------------- offline stage helpers
+
+PLOT_DTYPE = np.float32
+"""Sample arrays of the offline helpers are sent to plotly as this dtype (compact base64, ample precision)."""
+
+
+def _arr(values: Any) -> np.ndarray:
+    return np.asarray(values, float).astype(PLOT_DTYPE)
+
+
+_LINE_COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#17becf")
+
+
+def joint_velocity_figure(
+    t: Sequence[float],
+    velocities: Mapping[str, Sequence[float]],
+    limits: Mapping[str, float],
+    hit_time_s: float | None = None,
+    cols: int = 2,
+    title: str = "Joint velocities and their limits",
+) -> go.Figure:
+    """Grid of joint velocity curves, one panel per joint, with ``±limit`` as dashed lines.
+
+    Args:
+        t: sample times [s].
+        velocities: joint name to velocity per sample [rad/s] (panel order = mapping order).
+        limits: joint name to its velocity limit [rad/s] (drawn at ``±limit``); joints
+            without an entry get no limit lines.
+        hit_time_s: hitting time, drawn as a dotted vertical line in every panel.
+        cols: panels per row.
+        title: figure title.
+    """
+    from plotly.subplots import make_subplots
+
+    names = list(velocities)
+    cols = max(1, min(int(cols), len(names) or 1))
+    rows = max(1, -(-len(names) // cols))
+    fig = make_subplots(rows=rows, cols=cols, shared_xaxes=True, subplot_titles=names,
+                        vertical_spacing=min(0.08, 0.3 / rows), horizontal_spacing=0.08)
+    tt = _arr(t)
+    t_span = [float(tt[0]), float(tt[-1])] if len(tt) else [0.0, 1.0]
+    shown_limit = False
+    for k, name in enumerate(names):
+        r, c = k // cols + 1, k % cols + 1
+        color = _LINE_COLORS[k % len(_LINE_COLORS)]
+        fig.add_trace(go.Scatter(x=tt, y=_arr(velocities[name]), mode="lines", name=name,
+                                 line={"color": color, "width": 1.6}, showlegend=False), row=r, col=c)
+        if name in limits:
+            lim = abs(float(limits[name]))
+            for sign in (1.0, -1.0):
+                fig.add_trace(go.Scatter(x=t_span, y=[sign * lim, sign * lim], mode="lines",
+                                         name="± velocity limit", legendgroup="limit",
+                                         showlegend=not shown_limit, hoverinfo="name+y",
+                                         line={"color": "#c0392b", "dash": "dash", "width": 1.2}), row=r, col=c)
+                shown_limit = True
+        if hit_time_s is not None:
+            fig.add_vline(x=float(hit_time_s), line={"color": "#555", "dash": "dot", "width": 1}, row=r, col=c)
+        fig.update_yaxes(title={"text": "rad/s"} if c == 1 else None, row=r, col=c)
+    for c in range(1, cols + 1):
+        fig.update_xaxes(title={"text": "t [s]"}, row=rows, col=c)
+    fig.update_layout(title=title, template=TEMPLATE, height=max(320, 190 * rows + 80),
+                      margin={"l": 60, "r": 20, "t": 70, "b": 80},
+                      legend={"orientation": "h", "x": 0.0, "xanchor": "left", "y": 0.0, "yanchor": "bottom",
+                              "yref": "container"})
+    return fig
+
+
+def normal_speed_figure(
+    t: Sequence[float],
+    speed: Sequence[float],
+    hit_time_s: float | None = None,
+    peak: tuple[float, float] | None = None,
+    bound_m_s: float | None = None,
+    reference: tuple[float, float, str] | None = None,
+    title: str = "Racket normal speed",
+) -> go.Figure:
+    """Speed of the sweet spot along the racket face normal against time.
+
+    Args:
+        t: sample times [s].
+        speed: normal speed per sample [m/s].
+        hit_time_s: the hitting time t_h, drawn as a vertical line.
+        peak: ``(time, speed)`` of the maximum, marked with a point.
+        bound_m_s: a speed bound (e.g. kinematic), drawn as a dotted horizontal line.
+        reference: ``(time, speed, label)`` of a reference result (e.g. the paper's), marked with an x.
+        title: figure title.
+    """
+    fig = go.Figure()
+    fig.add_trace(go.Scatter(x=_arr(t), y=_arr(speed), mode="lines",
+                             name="normal speed", line={"color": "#1f77b4", "width": 2}))
+    if hit_time_s is not None:
+        fig.add_vline(x=float(hit_time_s), line={"color": "#333", "dash": "dash", "width": 1.5},
+                      annotation_text=f"t_h = {float(hit_time_s):.3f} s", annotation_position="bottom left")
+    if peak is not None:
+        pt, pv = float(peak[0]), float(peak[1])
+        fig.add_trace(go.Scatter(x=[pt], y=[pv], mode="markers+text", name="peak",
+                                 text=[f"peak {pv:.2f} m/s @ {pt:.3f} s"], textposition="top right",
+                                 marker={"color": "#d62728", "size": 10, "symbol": "circle"}))
+    if bound_m_s is not None:
+        fig.add_hline(y=float(bound_m_s), line={"color": "#7f7f7f", "dash": "dot", "width": 1.2},
+                      annotation_text=f"kinematic bound {float(bound_m_s):.2f} m/s",
+                      annotation_position="bottom right")
+    if reference is not None:
+        rt, rv, label = float(reference[0]), float(reference[1]), str(reference[2])
+        fig.add_trace(go.Scatter(x=[rt], y=[rv], mode="markers", name=label,
+                                 marker={"color": "#2ca02c", "size": 11, "symbol": "x"}))
+    fig.update_layout(title=title, template=TEMPLATE, height=420, margin={"l": 60, "r": 20, "t": 50, "b": 50},
+                      xaxis={"title": {"text": "t [s]"}}, yaxis={"title": {"text": "normal speed [m/s]"}},
+                      legend={"orientation": "h", "y": -0.18})
+    return fig
+
+
+def zmp_path_figure(
+    left_corners_xy: Sequence[Sequence[float]],
+    right_corners_xy: Sequence[Sequence[float]],
+    hull_xy: Sequence[Sequence[float]],
+    zmp_xy: Sequence[Sequence[float]],
+    com_xy: Sequence[Sequence[float]] | None = None,
+    title: str = "ZMP path in the support polygon (top view)",
+) -> go.Figure:
+    """:func:`support_polygon_figure` with the ZMP drawn as a path, its start and end marked,
+    and optionally the ground projection of the COM.
+
+    Args:
+        left_corners_xy, right_corners_xy, hull_xy: as for :func:`support_polygon_figure` [m].
+        zmp_xy: the ZMP path ``[[x, y], ...]`` [m].
+        com_xy: the COM ground projection ``[[x, y], ...]`` [m], or None.
+        title: figure title.
+    """
+    fig = support_polygon_figure(left_corners_xy, right_corners_xy, hull_xy, zmp_xy=None, title=title)
+    pts = np.atleast_2d(_arr(zmp_xy)) if len(zmp_xy) else np.zeros((0, 2), PLOT_DTYPE)
+    if len(pts):
+        fig.add_trace(go.Scatter(x=pts[:, 0], y=pts[:, 1], mode="lines", name="ZMP",
+                                 line={"color": "#2ca02c", "width": 2}))
+    if com_xy is not None and len(com_xy):
+        com = np.atleast_2d(_arr(com_xy))
+        fig.add_trace(go.Scatter(x=com[:, 0], y=com[:, 1], mode="lines", name="COM (ground projection)",
+                                 line={"color": "#9467bd", "width": 1.5, "dash": "dot"}))
+    if len(pts):
+        for label, (x, y), symbol in (("ZMP start", pts[0], "circle"), ("ZMP end", pts[-1], "square")):
+            fig.add_trace(go.Scatter(x=[float(x)], y=[float(y)], mode="markers", name=label,
+                                     marker={"color": "#2ca02c", "size": 11, "symbol": symbol,
+                                             "line": {"color": "#000", "width": 1}}))
+    return fig
+
+
+def convergence_figure(
+    iterations: Sequence[float],
+    speed_m_s: Sequence[float],
+    worst_violation: Sequence[float],
+    title: str = "Solver convergence",
+) -> go.Figure:
+    """Two stacked panels against iteration: speed (linear) and worst constraint violation (log).
+
+    Non-positive violations cannot be drawn on a log axis and are left out (gaps). Arrays are
+    passed to plotly as numpy arrays, which it stores compactly (base64 typed arrays).
+
+    Args:
+        iterations: iteration numbers.
+        speed_m_s: the objective's speed per iteration [m/s].
+        worst_violation: worst constraint violation per iteration (any unit, > 0 drawn).
+        title: figure title.
+    """
+    from plotly.subplots import make_subplots
+
+    it = np.asarray(iterations, float)
+    viol = np.array([float(v) if v is not None and float(v) > 0.0 else np.nan for v in worst_violation], float)
+    fig = make_subplots(rows=2, cols=1, shared_xaxes=True, vertical_spacing=0.08,
+                        subplot_titles=("normal speed at t_h", "worst constraint violation"))
+    fig.add_trace(go.Scatter(x=it, y=np.asarray(speed_m_s, float), mode="lines+markers", name="speed",
+                             marker={"size": 4}, line={"color": "#1f77b4"}), row=1, col=1)
+    fig.add_trace(go.Scatter(x=it, y=viol, mode="lines+markers", name="worst violation",
+                             marker={"size": 4}, line={"color": "#d62728"}), row=2, col=1)
+    fig.update_yaxes(title={"text": "m/s"}, row=1, col=1)
+    fig.update_yaxes(title={"text": "violation"}, type="log", exponentformat="power", row=2, col=1)
+    fig.update_xaxes(title={"text": "iteration"}, row=2, col=1)
+    fig.update_layout(title=title, template=TEMPLATE, height=520, margin={"l": 70, "r": 20, "t": 70, "b": 50},
+                      showlegend=False)
+    return fig

@@ -40,7 +40,7 @@ Renderer = Callable[["Artefact"], Section]
 SECTION_RENDERERS: dict[str, Renderer] = {}
 """Stage name to section renderer."""
 
-RENDERER_MODULES: tuple[str, ...] = ("swingopt.reports.sections.model", "swingopt.reports.sections.keypose")
+RENDERER_MODULES: tuple[str, ...] = ("swingopt.reports.sections.model", "swingopt.reports.sections.keypose", "swingopt.reports.sections.offline")
 """Modules that register renderers when imported (later stages append theirs)."""
 
 

@@ -1,0 +1,120 @@
+"""Verification of a swing on a dense grid, independent of the optimisation grid.
+
+After solving, the spline is evaluated at ``rate_hz`` (1 kHz by default) and every
+constraint family is checked there. Each family reports its worst margin (>= 0 is
+satisfied; for a band it is the band minus the worst drift), where and when it
+happens, the tolerance of the check, and whether it is a hard constraint.
+
+Tolerances (issue "Done when"): joint limits within 1e-6; sole drift <= 0.5 mm and
+<= 1e-3 rad; ZMP margin >= epsilon_b - 1 mm; collision distance >= epsilon_c - 1 mm.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+import torch
+
+from swingopt.robots.rotations import rotation_log
+from swingopt.robots.support import signed_distance
+
+DT = torch.float64
+
+JOINT_LIMIT_TOL = 1e-6
+SOLE_DRIFT_M = 5e-4
+SOLE_DRIFT_RAD = 1e-3
+ZMP_TOL_M = 1e-3
+COLLISION_TOL_M = 1e-3
+
+
+@dataclass(frozen=True)
+class FamilyMargin:
+    """Worst margin of one constraint family on the dense grid.
+
+    Attributes:
+        name: family (``joint_position``, ``joint_velocity``, ``sole_position``, ...).
+        quantity: what the margin measures.
+        worst_margin: smallest margin (>= -tolerance passes).
+        unit: unit of the margin.
+        tolerance: allowed violation.
+        where: joint, sole, edge or pair of the worst margin.
+        time_s: time of the worst margin [s].
+        ok: ``worst_margin >= -tolerance``.
+        hard: a hard constraint (a failure makes the stage fail).
+    """
+
+    name: str
+    quantity: str
+    worst_margin: float
+    unit: str
+    tolerance: float
+    where: str
+    time_s: float | None
+    ok: bool
+    hard: bool = True
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass
+class DenseSamples:
+    """The swing on the dense grid: times (T,) and q, q', q'' (T, K)."""
+
+    t: torch.Tensor
+    q: torch.Tensor
+    qd: torch.Tensor
+    qdd: torch.Tensor
+
+
+def dense_samples(problem, x, rate_hz: float = 1000.0) -> DenseSamples:
+    """Evaluate the spline of x at ``rate_hz``."""
+    p = problem.control_points(x)
+    t = problem.spline.sample_times(rate_hz)
+    return DenseSamples(t, *(problem.spline.evaluate(p, t, o) for o in range(3)))
+
+
+def _margin(name, quantity, values, unit, tol, labels, times, hard=True) -> FamilyMargin:
+    """values (T, r): the worst (smallest) entry."""
+    v = np.asarray(values)
+    i, j = np.unravel_index(int(np.argmin(v)), v.shape)
+    worst = float(v[i, j])
+    return FamilyMargin(name, quantity, worst, unit, tol, labels[j], float(times[i]), worst >= -tol, hard)
+
+
+def verify(problem, x, rate_hz: float = 1000.0, zmp_fn=None, capsule_fn=None) -> list[FamilyMargin]:
+    """Check every constraint family of ``problem`` at ``x`` on a grid of ``rate_hz``."""
+    s = dense_samples(problem, x, rate_hz)
+    km = problem.km
+    t = s.t.numpy()
+    names = km.joint_names
+    lo, hi, vel = km.limits.lower, km.limits.upper, km.limits.velocity
+    qj, qdj = s.q[:, 6:].numpy(), s.qd[:, 6:].numpy()
+    out = [
+        _margin("joint_position", "distance to the nearest position limit", np.minimum(qj - lo, hi - qj), "rad", JOINT_LIMIT_TOL, names, t),
+        _margin("joint_velocity", "velocity limit minus |velocity|", vel - np.abs(qdj), "rad/s", JOINT_LIMIT_TOL, names, t),
+    ]
+    z, t_h = problem.unpack(x)
+    hit = problem.hit_pose(x)
+    out.append(FamilyMargin("hit_pose", "-|theta(t_h) - theta_h|", -float(np.max(np.abs(hit.values))), "rad or m", 1e-6,
+                            hit.labels[int(np.argmax(np.abs(hit.values)))], float(t_h), float(np.max(np.abs(hit.values))) <= 1e-6))
+    with torch.no_grad():
+        poses = km.link_poses(s.q, [sp.frame for sp in problem.soles.values()])
+        drift_p, drift_r, sides = [], [], []
+        for side, sp in problem.soles.items():
+            tr = poses[sp.frame]
+            drift_p.append((tr[:, :3, 3] - torch.as_tensor(sp.position, dtype=DT)).norm(dim=1).numpy())
+            drift_r.append(rotation_log(tr[:, :3, :3] @ torch.as_tensor(sp.rotation, dtype=DT).T).norm(dim=1).numpy())
+            sides.append(side)
+        out.append(_margin("sole_position", "0.5 mm minus sole position drift", SOLE_DRIFT_M - np.stack(drift_p, 1), "m", 0.0, sides, t))
+        out.append(_margin("sole_rotation", "1e-3 rad minus sole rotation drift", SOLE_DRIFT_RAD - np.stack(drift_r, 1), "rad", 0.0, sides, t))
+        if zmp_fn is not None:
+            zmp = zmp_fn(s.q, s.qd, s.qdd).numpy()
+            hull = problem.polygon.hull
+            d = np.array([[signed_distance(hull, p) - problem.s.zmp_margin] for p in zmp])
+            out.append(_margin("zmp", "distance inside the support polygon minus epsilon_b", d, "m", ZMP_TOL_M, ["support polygon"], t))
+        if capsule_fn is not None:
+            dist = capsule_fn(s.q).numpy() - problem.s.collision_margin
+            out.append(_margin("collision", "capsule distance minus epsilon_c", dist, "m", COLLISION_TOL_M, list(capsule_fn.names), t))
+    return out
