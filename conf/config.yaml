@@ -3,10 +3,12 @@ defaults:
   - swingopt_schema
   - robot: jaxon
   - keypose: table1
+  - offline: paper
   - _self_
   - experiment: null
 
-# Stages to run; the stages they need are added automatically. Implemented: model, keypose.
+# Stages to run; the stages they need are added automatically.
+# Implemented: model, keypose, offline (offline takes minutes: run it with stages=[offline]).
 stages: [model, keypose]
 # Recompute stages even when their artefact in the run dir is up to date.
 force: false
@@ -14,6 +16,7 @@ force: false
 inputs:
   model: null
   keypose: null
+  offline: null
 
 report:
   enabled: true

@@ -89,6 +89,33 @@ class KeyposeConf:
 
 
 @dataclass
+class OfflineConf:
+    """Offline swing optimisation (``offline``; paper Sec. III). Presets: conf/offline/*.yaml."""
+
+    preset: str = "paper"
+    n_ctrl: int = 14  # m, control points per DoF
+    degree: int = 5  # n, B-spline degree (the paper's "order 5", a C^4 curve)
+    duration_s: float = 2.6  # t_f [s]
+    weight: float = 0.999995  # w of Eq. 9
+    hit_time_init_s: float = 1.6  # initial guess of t_h [s]
+    hit_time_bounds_s: list[float] = field(default_factory=lambda: [0.6, 2.0])
+    grid_rate_hz: float = 20.0  # constraint grid of Eqs. 11, 13, 14 [Hz]
+    sole_band_m: float = 1e-4  # Eq. 11 band half-width, position [m]
+    sole_band_rad: float = 2e-4  # Eq. 11 band half-width, rotation [rad]
+    band_schedule: list[float] = field(default_factory=lambda: [3e-3, 1e-3])  # looser bands solved first [m]
+    zmp_margin_m: float = 0.02  # epsilon_b of Eq. 14 [m]
+    collision_margin_m: float = 0.03  # epsilon_c of Eq. 13 [m]
+    zmp: bool = True
+    collision: bool = True
+    solver: str = "slsqp"
+    max_iterations: int = 100  # per band of the schedule
+    tolerance: float = 1e-8
+    verify_rate_hz: float = 1000.0
+    sample_rate_hz: float = 500.0  # dense samples written to offline.mcap
+    render: bool = True
+
+
+@dataclass
 class ReportConf:
     """HTML report (``report``)."""
 
@@ -121,6 +148,7 @@ class SwingoptConf:
     inputs: InputsConf = field(default_factory=InputsConf)
     robot: RobotConf = field(default_factory=RobotConf)
     keypose: KeyposeConf = field(default_factory=KeyposeConf)
+    offline: OfflineConf = field(default_factory=OfflineConf)
     report: ReportConf = field(default_factory=ReportConf)
 
 
@@ -168,6 +196,27 @@ def validate(cfg: DictConfig | SwingoptConf) -> SwingoptConf:
         foot = getattr(kp.feet, side)
         if len(foot.xyz) != 3:
             raise ConfigError(f"keypose.feet.{side}.xyz", list(foot.xyz), "a list of 3 numbers [m]")
+    off = conf.offline
+    if off.degree < 3:
+        raise ConfigError("offline.degree", off.degree, "an integer >= 3 (the jerk of Eq. 9 needs a third derivative)")
+    if off.n_ctrl < off.degree + 7:
+        raise ConfigError("offline.n_ctrl", off.n_ctrl, f">= degree + 7 = {off.degree + 7} (6 boundary conditions, the hit pose and a free coefficient)")
+    for key in ("duration_s", "grid_rate_hz", "sole_band_m", "sole_band_rad", "verify_rate_hz", "sample_rate_hz", "tolerance"):
+        _positive(f"offline.{key}", getattr(off, key))
+    if not 0 < off.weight <= 1:
+        raise ConfigError("offline.weight", off.weight, "0 < w <= 1")
+    for key in ("zmp_margin_m", "collision_margin_m"):
+        if getattr(off, key) < 0:
+            raise ConfigError(f"offline.{key}", getattr(off, key), ">= 0")
+    lo_hi = list(off.hit_time_bounds_s)
+    if len(lo_hi) != 2 or not 0 < lo_hi[0] < off.hit_time_init_s < lo_hi[1] < off.duration_s:
+        raise ConfigError("offline.hit_time_bounds_s", lo_hi, f"[lo, hi] with 0 < lo < hit_time_init_s = {off.hit_time_init_s} < hi < duration_s = {off.duration_s}")
+    if any(b <= 0 for b in off.band_schedule):
+        raise ConfigError("offline.band_schedule", list(off.band_schedule), "positive band widths [m]")
+    from swingopt.stages.offline.backends_registry import backend_names
+
+    if off.solver not in backend_names():
+        raise ConfigError("offline.solver", off.solver, backend_names())
     for s in conf.stages:
         if s not in PIPELINE_STAGES:
             raise ConfigError("stages", s, list(PIPELINE_STAGES))

@@ -5,14 +5,16 @@ stage      what it computes                                     reads
 =========  ===================================================  ==============
 model      robot URDF + racket, mass properties                  -
 keypose    Table I key poses with fixed flat feet (IK)           model
+offline    optimal B-spline swing, Eqs. 9-15, verified at 1 kHz  keypose
 =========  ===================================================  ==============
 """
 
 from swingopt.stages.base import Stage, StageContext
 from swingopt.stages.keypose import KeyposeStage
 from swingopt.stages.model import ModelStage
+from swingopt.stages.offline.stage import OfflineStage
 
-STAGES: dict[str, type[Stage]] = {cls.name: cls for cls in (ModelStage, KeyposeStage)}
+STAGES: dict[str, type[Stage]] = {cls.name: cls for cls in (ModelStage, KeyposeStage, OfflineStage)}
 """Implemented stages by name."""
 
 __all__ = ["STAGES", "Stage", "StageContext"]

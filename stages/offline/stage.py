@@ -1,0 +1,196 @@
+"""Stage ``offline``: the optimal swing of Sec. III, verified on a 1 kHz grid.
+
+Reads ``keypose.mcap`` (theta_0, theta_h, theta_f and the fixed soles), builds the
+NLP (:mod:`.problem`), solves it from a minimum-jerk warm start through a schedule of
+sole bands (loose to the configured band), verifies every constraint family on a
+dense grid (:mod:`.verify`), and writes ``offline.mcap`` (schema: docs/artefacts.md).
+A hard constraint violated on the dense grid beyond its tolerance fails the stage
+with the margin table; no artefact is written then.
+"""
+
+from __future__ import annotations
+
+import tempfile
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from swingopt.pipeline.artefacts import ArtefactWriter
+from swingopt.pipeline.config import OfflineConf, SwingoptConf
+from swingopt.pipeline.errors import SolverError
+from swingopt.pipeline.foxglove import add_foxglove_channels
+from swingopt.robots.assembly import SWEET_SPOT_FRAME
+from swingopt.robots.collision import PairDistances
+from swingopt.robots.dynamics import RigidBodyTree, center_of_mass, zmp
+from swingopt.robots.loader import SwingModel, build_swing_model
+from swingopt.robots.support import SolePose
+from swingopt.stages.base import Stage, StageContext
+from swingopt.stages.keypose import SUPPORT_SCHEMA
+from swingopt.stages.offline.problem import ProblemSettings, SwingProblem
+from swingopt.stages.offline.solver import SolveResult
+from swingopt.stages.offline.speed_bound import speed_bound
+from swingopt.stages.offline.verify import FamilyMargin, dense_samples, verify
+from swingopt.stages.scene import scene_message, tf_message
+
+PAPER = {"hit_time_s": 1.596, "peak_speed_m_s": 14.6, "speed_at_hit_m_s": 14.6}
+_OBJ = {"type": "object"}
+
+
+def problem_settings(off: OfflineConf, band: float | None = None) -> ProblemSettings:
+    """ProblemSettings of the config (optionally with another sole band [m])."""
+    b = off.sole_band_m if band is None else band
+    ratio = off.sole_band_rad / off.sole_band_m
+    return ProblemSettings(
+        n_ctrl=off.n_ctrl, degree=off.degree, duration=off.duration_s, weight=off.weight, grid_rate_hz=off.grid_rate_hz,
+        sole_band_m=b, sole_band_rad=b * ratio, zmp_margin=off.zmp_margin_m, collision_margin=off.collision_margin_m,
+        hit_time_bounds=tuple(off.hit_time_bounds_s), use_zmp=off.zmp, use_collision=off.collision,
+    )
+
+
+def build_problem(sm: SwingModel, key_q: np.ndarray, soles: dict[str, SolePose], off: OfflineConf) -> tuple[SwingProblem, RigidBodyTree, PairDistances]:
+    """The NLP with full-dynamics ZMP and capsule distances."""
+    tree = RigidBodyTree(sm.kinematics, sm.urdf)
+    pairs = PairDistances(sm.kinematics, sm.urdf, list(sm.desc.collision_pairs))
+    prob = SwingProblem(sm, key_q, soles, problem_settings(off), zmp_fn=lambda q, qd, qdd: zmp(tree, q, qd, qdd),
+                        capsule_fn=pairs, pair_names=pairs.names)
+    return prob, tree, pairs
+
+
+def solve_offline(prob: SwingProblem, off: OfflineConf, log) -> tuple[np.ndarray, list[SolveResult]]:
+    """Warm start, restore the soles, then solve each band of the schedule ending at the configured band."""
+    from swingopt.stages.offline.backends import BACKENDS
+
+    solve = BACKENDS[off.solver]
+    x = prob.restore_soles(prob.warm_start(off.hit_time_init_s))
+    results = []
+    bands = [b for b in off.band_schedule if b > off.sole_band_m] + [off.sole_band_m]
+    for k, band in enumerate(bands, 1):
+        prob.s = problem_settings(off, band)
+        log.info("offline: band %d/%d: soles within %.1e m / %.1e rad (%s)", k, len(bands), band, prob.s.sole_band_rad, off.solver)
+        res = solve(prob, x, max_iterations=off.max_iterations, tolerance=off.tolerance, progress_every=10)
+        log.info("offline: band %d/%d: %s after %d iterations, %.1f s", k, len(bands), res.status, res.iterations, res.wall_time_s)
+        results.append(res)
+        x = res.x
+    return x, results
+
+
+def margin_table(margins: list[FamilyMargin]) -> str:
+    """Plain-text table of the verification margins."""
+    lines = [f"{'family':16s} {'worst margin':>14s} {'tol':>8s}  ok   where (time)"]
+    for m in margins:
+        tt = "" if m.time_s is None else f" (t = {m.time_s:.3f} s)"
+        lines.append(f"{m.name:16s} {m.worst_margin:14.3e} {m.tolerance:8.1e}  {'yes' if m.ok else 'NO '}  {m.where}{tt}")
+    return "\n".join(lines)
+
+
+class OfflineStage(Stage):
+    """Optimise the swing (Eq. 9 s.t. Eqs. 10-15)."""
+
+    name = "offline"
+    requires = ("keypose",)
+    config_keys = ("robot", "keypose", "offline")
+
+    def preflight(self, conf: SwingoptConf) -> None:
+        problem_settings(conf.offline)
+
+    def run(self, ctx: StageContext, out: ArtefactWriter) -> None:
+        off = ctx.conf.offline
+        kp = ctx.artefact("keypose")
+        urdf = kp.attachments["robot.urdf"].decode()
+        sm = build_swing_model(ctx.conf.robot, urdf=urdf)
+        km = sm.kinematics
+        key_q = np.array([m["q"] for _, m in kp.messages("/keypose/poses")])
+        sup = kp.first("/keypose/support")
+        soles = {side: SolePose(side, sm.desc.soles[side].frame, np.array(sup[f"{side}_sole"]["xyz"]), sup[f"{side}_sole"]["yaw_rad"])
+                 for side in ("left", "right")}
+        prob, tree, pairs = build_problem(sm, key_q, soles, off)
+        ctx.log.info("offline: %d variables, grid %d samples at %.0f Hz", prob.n_x, len(prob.grid), off.grid_rate_hz)
+        x, results = solve_offline(prob, off, ctx.log)
+        zmp_fn = (lambda q, qd, qdd: zmp(tree, q, qd, qdd)) if off.zmp else None
+        margins = verify(prob, x, off.verify_rate_hz, zmp_fn=zmp_fn, capsule_fn=pairs if off.collision else None)
+        ctx.log.info("offline: verification on a %.0f Hz grid\n%s", off.verify_rate_hz, margin_table(margins))
+        failed = [m for m in margins if m.hard and not m.ok]
+        if failed:
+            worst = failed[0]
+            raise SolverError(off.solver, results[-1].status,
+                              f"hard constraint '{worst.name}' violated on the {off.verify_rate_hz:.0f} Hz grid: margin {worst.worst_margin:.3e} {worst.unit} "
+                              f"at {worst.where}, t = {worst.time_s} s (tolerance {worst.tolerance:g})\n{margin_table(margins)}")
+        self._write(ctx, out, sm, prob, tree, x, results, margins, sup, urdf)
+
+    def _write(self, ctx, out, sm, prob, tree, x, results, margins, sup, urdf) -> None:
+        off, km = ctx.conf.offline, sm.kinematics
+        p = prob.control_points(x)
+        _, t_h = prob.unpack(x)
+        t_h = float(t_h)
+        dense = dense_samples(prob, x, off.sample_rate_hz)
+        with torch.no_grad():
+            speed = prob.racket_normal_speed(p, dense.t).numpy()
+            poses = km.link_poses(dense.q, [SWEET_SPOT_FRAME] + [km.root_link] + [km._joint_child[i] for i in km._ancestors[SWEET_SPOT_FRAME]])
+            ss = poses[SWEET_SPOT_FRAME][:, :3, 3].numpy()
+            jac = km.jacobian(dense.q, SWEET_SPOT_FRAME, poses=poses)
+            ss_vel = torch.einsum("bij,bj->bi", jac[:, :3], dense.qd).numpy()
+            zmp_xy = zmp(tree, dense.q, dense.qd, dense.qdd).numpy()
+            com = center_of_mass(tree, dense.q).numpy()
+            speed_hit = float(prob.racket_normal_speed(p, torch.tensor([t_h], dtype=torch.float64))[0])
+        peak = int(np.argmax(speed))
+        bound = speed_bound(sm, prob.spline.evaluate(p, torch.tensor([t_h], dtype=torch.float64))[0].numpy(),
+                            [s.frame for s in prob.soles.values()])
+        qd_hit = prob.spline.evaluate(p, torch.tensor([t_h], dtype=torch.float64), 1)[0].numpy()
+        binding = [km.joint_names[j] for j in range(km.n_joints) if abs(qd_hit[6 + j]) >= km.limits.velocity[j] - 1e-3]
+        ctx.log.info("offline: speed at t_h = %.3f s: %.2f m/s (peak %.2f m/s at %.3f s); kinematic bound %.2f m/s (%.0f %%)",
+                     t_h, speed_hit, speed[peak], float(dense.t[peak]), bound.speed, 100 * speed_hit / bound.speed)
+
+        for topic, schema in (("/offline/spline", "swingopt.BSpline"), ("/offline/samples", "swingopt.SwingSample"),
+                              ("/offline/margins", "swingopt.ConstraintMargins"), ("/offline/solver", "swingopt.SolverLog"),
+                              ("/offline/summary", "swingopt.OfflineSummary")):
+            out.add_channel(topic, schema, {**_OBJ, "title": schema})
+        out.add_channel("/offline/support", "swingopt.SupportPolygon", SUPPORT_SCHEMA)
+        add_foxglove_channels(out)
+        out.write("/offline/spline", {
+            "dof_names": km.dof_names, "degree": prob.spline.degree, "n_ctrl": prob.spline.n_ctrl,
+            "knots": prob.spline.knots, "control_points": p, "hit_time_s": t_h, "duration_s": prob.spline.duration,
+            "root_convention": "root_x, root_y, root_z [m] of the root link frame; root_roll, root_pitch, root_yaw [rad] with R = Rz(yaw) Ry(pitch) Rx(roll); uniform unclamped knots t_i = (i - degree) h, h = duration / (n_ctrl - degree), domain [0, duration]",
+            "velocity_limits_rad_s": km.limits.velocity, "lower_rad": km.limits.lower, "upper_rad": km.limits.upper,
+        }, 0)
+        for i, t in enumerate(dense.t.numpy()):
+            out.write("/offline/samples", {
+                "t": float(t), "q": dense.q[i], "qd": dense.qd[i], "qdd": dense.qdd[i], "sweet_spot": ss[i],
+                "sweet_spot_velocity": ss_vel[i], "normal_speed": float(speed[i]), "zmp": zmp_xy[i], "com": com[i],
+            }, int(round(t * 1e9)))
+        out.write("/offline/margins", {"grid_rate_hz": off.verify_rate_hz, "families": [m.as_dict() for m in margins]}, 0)
+        last = results[-1]
+        out.write("/offline/solver", {
+            "solver": off.solver, "status": last.status, "success": last.success,
+            "iterations": sum(r.iterations for r in results), "wall_time_s": sum(r.wall_time_s for r in results),
+            "n_fun": sum(r.n_fun for r in results), "n_jac": sum(r.n_jac for r in results),
+            "fun_time_s": sum(r.fun_time_s for r in results), "jac_time_s": sum(r.jac_time_s for r in results),
+            "history": [list(h) for r in results for h in r.history],
+            "bands": [{"band_m": b, "iterations": r.iterations, "status": r.status} for b, r in zip([*off.band_schedule, off.sole_band_m], results)],
+        }, 0)
+        out.write("/offline/summary", {
+            "preset": off.preset, "hit_time_s": t_h, "speed_at_hit_m_s": speed_hit, "peak_speed_m_s": float(speed[peak]),
+            "peak_time_s": float(dense.t[peak]), "speed_bound_m_s": bound.speed, "speed_ratio_to_bound": speed_hit / bound.speed,
+            "binding_at_hit": binding, "bound_saturated": bound.saturated, "paper": PAPER,
+            "settings": {k: v for k, v in vars(off).items()},
+        }, 0)
+        out.write("/offline/support", sup, 0)
+        out.write("/robot/scene", scene_message(urdf, 0), 0)
+        step = max(1, int(round(off.sample_rate_hz / 50)))
+        for i in range(0, len(dense.t), step):
+            out.write("/tf", tf_message(km, dense.q[i].numpy(), int(round(float(dense.t[i]) * 1e9))), int(round(float(dense.t[i]) * 1e9)))
+        out.attach("robot.urdf", urdf.encode(), "application/xml")
+        if off.render:
+            from swingopt.reports.snapshots import Camera, RobotPose, render_strip
+            from swingopt.robots.geometry import matrix_to_quat_xyzw
+            from swingopt.robots.rotations import rpy_to_matrix
+
+            times = torch.tensor(sorted(set(np.linspace(0, prob.spline.duration, 8).round(3)) | {round(t_h, 3)}), dtype=torch.float64)
+            qs = prob.spline.evaluate(p, times).numpy()
+            poses = [RobotPose(q[:3], matrix_to_quat_xyzw(rpy_to_matrix(torch.as_tensor(q[3:6])).numpy()), dict(zip(km.joint_names, q[6:]))) for q in qs]
+            with tempfile.TemporaryDirectory() as tmp:
+                path = Path(tmp) / "robot.urdf"
+                path.write_text(urdf)
+                png = render_strip(path, poses, Camera(target=(0.1, 0.0, 0.8), distance=3.0, yaw_deg=50.0, pitch_deg=-12.0, width=240, height=320))
+            out.attach("swing_strip.png", png, "image/png")
