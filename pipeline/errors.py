@@ -136,3 +136,21 @@ def check_names(key: str, given: Sequence[str], valid: Sequence[str]) -> None:
     for name in given:
         if name not in valid_set:
             raise ConfigError(key, name, sorted(valid_set))
+
+
+class InfeasibleError(SwingoptError):
+    """A constraint family cannot be met at all with the given settings.
+
+    Attributes:
+        family: the constraint family (``zmp``, ``collision``, ...).
+        key: the config key that makes it infeasible.
+        value: its value.
+        allowed: what could be met.
+    """
+
+    def __init__(self, family: str, key: str, value: Any, allowed: Any, detail: str = "") -> None:
+        self.family, self.key, self.value, self.allowed, self.detail = family, key, value, allowed, detail
+        msg = f"constraint family '{family}' cannot be met: config key '{key}' = {value!r}; allowed: {_fmt_allowed(allowed)}"
+        if detail:
+            msg += f" ({detail})"
+        super().__init__(msg)

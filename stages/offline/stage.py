@@ -19,7 +19,7 @@ import torch
 
 from swingopt.pipeline.artefacts import ArtefactWriter
 from swingopt.pipeline.config import OfflineConf, SwingoptConf
-from swingopt.pipeline.errors import SolverError
+from swingopt.pipeline.errors import InfeasibleError, SolverError
 from swingopt.pipeline.foxglove import add_foxglove_channels
 from swingopt.robots.assembly import SWEET_SPOT_FRAME
 from swingopt.robots.collision import PairDistances
@@ -56,6 +56,44 @@ def build_problem(sm: SwingModel, key_q: np.ndarray, soles: dict[str, SolePose],
     prob = SwingProblem(sm, key_q, soles, problem_settings(off), zmp_fn=lambda q, qd, qdd: zmp(tree, q, qd, qdd),
                         capsule_fn=pairs, pair_names=pairs.names)
     return prob, tree, pairs
+
+
+def check_feasible(prob: SwingProblem, off: OfflineConf, pairs: PairDistances) -> None:
+    """Reject settings no swing can meet, naming the family (before any solver time is spent).
+
+    * zmp: epsilon_b must be smaller than the support polygon's inradius (the largest
+      distance any point has from all its edges: the Chebyshev centre LP);
+    * collision: the key poses themselves must keep epsilon_c (they are fixed by Eq. 10).
+
+    Raises:
+        InfeasibleError: naming the family, the config key, its value and the feasible range.
+    """
+    from scipy.optimize import linprog
+
+    if off.zmp:
+        normals = prob.edge_normals.numpy()
+        offsets = prob.edge_offsets.numpy()
+        # max r s.t. n_e . p - c_e >= r for every edge e
+        res = linprog([0, 0, -1], A_ub=np.c_[-normals, np.ones(len(normals))], b_ub=-offsets, bounds=[(None, None)] * 2 + [(0, None)], method="highs")
+        inradius = float(-res.fun)
+        if off.zmp_margin_m >= inradius:
+            raise InfeasibleError("zmp", "offline.zmp_margin_m", off.zmp_margin_m, f"< {inradius:.4f} m, the support polygon's inradius",
+                                  "no point of the support polygon is that far from all its edges")
+        # at t = 0 and t_f the robot is at rest (Eq. 10), so the ZMP is the COM's ground projection
+        from swingopt.robots.support import signed_distance
+
+        for k, name in ((0, "initial"), (2, "final")):
+            com = prob.km.center_of_mass(prob.key_poses[k])[0, :2].numpy()
+            d = signed_distance(prob.polygon.hull, com)
+            if d < off.zmp_margin_m:
+                raise InfeasibleError("zmp", "offline.zmp_margin_m", off.zmp_margin_m, f"<= {d:.4f} m",
+                                      f"the {name} key pose is at rest and its COM projection is {d:.4f} m inside the support polygon")
+    if off.collision:
+        d = pairs(torch.as_tensor(prob.key_poses)).numpy()
+        k, j = np.unravel_index(int(np.argmin(d)), d.shape)
+        if d[k, j] < off.collision_margin_m:
+            raise InfeasibleError("collision", "offline.collision_margin_m", off.collision_margin_m, f"<= {d[k, j]:.4f} m",
+                                  f"the {['initial', 'hitting', 'final'][k]} key pose already has {pairs.names[j]} at {d[k, j]:.4f} m")
 
 
 def solve_offline(prob: SwingProblem, off: OfflineConf, log) -> tuple[np.ndarray, list[SolveResult]]:
@@ -107,6 +145,7 @@ class OfflineStage(Stage):
                  for side in ("left", "right")}
         prob, tree, pairs = build_problem(sm, key_q, soles, off)
         ctx.log.info("offline: %d variables, grid %d samples at %.0f Hz", prob.n_x, len(prob.grid), off.grid_rate_hz)
+        check_feasible(prob, off, pairs)
         x, results = solve_offline(prob, off, ctx.log)
         zmp_fn = (lambda q, qd, qdd: zmp(tree, q, qd, qdd)) if off.zmp else None
         margins = verify(prob, x, off.verify_rate_hz, zmp_fn=zmp_fn, capsule_fn=pairs if off.collision else None)

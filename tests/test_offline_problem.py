@@ -1,0 +1,144 @@
+"""The offline NLP: exact derivatives against finite differences, boundary elimination, feasibility checks, LP bound."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from omegaconf import OmegaConf
+
+from swingopt.pipeline.config import KeyposeConf, OfflineConf
+from swingopt.pipeline.errors import InfeasibleError
+from swingopt.stages.keypose import solve_key_poses
+from swingopt.stages.offline.problem import ProblemSettings
+from swingopt.stages.offline.speed_bound import speed_bound
+from swingopt.stages.offline.stage import build_problem, check_feasible
+from swingopt.stages.offline.verify import verify
+
+TABLE = OmegaConf.load(__import__("swingopt.conf", fromlist=["x"]).__path__[0] + "/keypose/table1.yaml")
+
+
+@pytest.fixture(scope="module")
+def setup(swing_model):
+    kp = OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(KeyposeConf), TABLE))
+    _, soles, solved = solve_key_poses(kp, swing_model)
+    keys = np.stack([s.q for s in solved])
+    off = OfflineConf(grid_rate_hz=5.0)
+    prob, tree, pairs = build_problem(swing_model, keys, soles, off)
+    x = prob.restore_soles(prob.warm_start(1.6))
+    return prob, tree, pairs, keys, soles, x
+
+
+def test_boundary_conditions_hold_for_any_coefficients(setup):
+    prob, *_ = setup
+    keys = prob.key_poses
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=prob.n_x)
+    p = prob.control_points(x)
+    t = torch.tensor([0.0, prob.spline.duration], dtype=torch.float64)
+    assert np.allclose(prob.spline.evaluate(p, t, 0).numpy(), keys[[0, 2]], atol=1e-10)
+    for order in (1, 2):
+        assert np.abs(prob.spline.evaluate(p, t, order).numpy()).max() < 1e-9
+
+
+def test_warm_start_meets_the_hit_pose(setup):
+    prob, *_ = setup
+    x = prob.warm_start(1.5)
+    assert np.abs(prob.hit_pose(x).values).max() < 1e-10
+
+
+def _fd_check(fun, jac, x, cols, h=1e-6, rtol=1e-5, atol=1e-7):
+    for c in cols:
+        dx = np.zeros_like(x)
+        dx[c] = h
+        fd = (fun(x + dx) - fun(x - dx)) / (2 * h)
+        np.testing.assert_allclose(jac[:, c], fd, rtol=rtol, atol=atol, err_msg=f"column {c}")
+
+
+def test_objective_gradient_matches_finite_differences(setup):
+    prob, *_, x = setup
+    _, g = prob.objective(x)
+    rng = np.random.default_rng(1)
+    cols = list(rng.choice(prob.nz, 12, replace=False)) + [prob.n_x - 1]
+    for c in cols:
+        dx = np.zeros_like(x)
+        dx[c] = 1e-6
+        fd = (prob.objective(x + dx)[0] - prob.objective(x - dx)[0]) / 2e-6
+        assert g[c] == pytest.approx(fd, rel=1e-5, abs=1e-7), c
+
+
+def test_hit_pose_jacobian_matches_finite_differences(setup):
+    prob, *_, x = setup
+    rng = np.random.default_rng(2)
+    _fd_check(lambda y: prob.hit_pose(y).values, prob.hit_pose(x).jac, x, list(rng.choice(prob.nz, 10, replace=False)) + [prob.n_x - 1])
+
+
+@pytest.mark.parametrize("family", ["sole", "zmp", "collision"])
+def test_per_sample_family_jacobians_match_finite_differences(setup, family):
+    prob, *_, x = setup
+    z, _ = prob.unpack(x)
+    fam = getattr(prob, family)(z)
+    fun = lambda y: getattr(prob, family)(prob.unpack(y)[0]).values  # noqa: E731
+    rng = np.random.default_rng(3)
+    # columns of the root, a leg, the racket arm
+    names = prob.km.dof_names
+    dofs = [0, 3, 5, names.index("RLEG_JOINT3"), names.index("RARM_JOINT2"), names.index("CHEST_JOINT2")]
+    cols = [j * prob.K + k for k in dofs for j in rng.choice(prob.elim.n_free, 2, replace=False)]
+    _fd_check(fun, fam.jac, x, cols, rtol=1e-4, atol=1e-6)
+    assert np.abs(fam.jac).max() > 0
+
+
+def test_linear_families_are_exact(setup):
+    prob, *_, x = setup
+    rng = np.random.default_rng(4)
+    dx = rng.normal(size=prob.n_x) * 1e-2
+    for a, b in zip(prob.linear(x), prob.linear(x + dx)):
+        np.testing.assert_allclose(b.values, a.values + a.jac @ dx, atol=1e-10)
+    # rows are the convex-hull conditions of Eq. 12: velocity control points (p_{i+1} - p_i) / h
+    p = prob.control_points(x).numpy()
+    vel = prob.linear(x)[1]
+    h = prob.spline.spacing
+    j = prob.km.joint_names.index("RARM_JOINT0")
+    row = vel.labels.index("RARM_JOINT0[0] upper")
+    assert vel.values[row] == pytest.approx(prob.km.limits.velocity[j] - (p[1, 6 + j] - p[0, 6 + j]) / h, abs=1e-12)
+
+
+def test_infeasible_zmp_margin_names_the_family(setup):
+    prob, _, pairs, *_ = setup
+    with pytest.raises(InfeasibleError, match="'zmp'.*offline.zmp_margin_m.*inradius"):
+        check_feasible(prob, OfflineConf(zmp_margin_m=0.5), pairs)
+    with pytest.raises(InfeasibleError, match="'collision'.*offline.collision_margin_m"):
+        check_feasible(prob, OfflineConf(collision_margin_m=0.5), pairs)
+    check_feasible(prob, OfflineConf(), pairs)  # the defaults are feasible
+
+
+def test_speed_bound_is_an_upper_bound(swing_model, setup):
+    prob, _, _, keys, soles, _ = setup
+    frames = [s.frame for s in soles.values()]
+    b = speed_bound(swing_model, keys[1], frames)
+    km = swing_model.kinematics
+    j_sole = np.vstack([km.jacobian(keys[1], f)[0].numpy() for f in frames])
+    assert np.abs(j_sole @ b.qd).max() < 1e-8
+    assert np.all(np.abs(b.qd[6:]) <= km.limits.velocity + 1e-9)
+    # any other admissible rate vector is slower: random directions in the sole null space, scaled into the limits
+    null = np.linalg.svd(j_sole)[2][12:].T
+    poses = km.link_poses(keys[1])
+    jac = km.jacobian(keys[1], "RACKET_SWEET_SPOT", poses=poses)[0].numpy()
+    n = poses["RACKET_SWEET_SPOT"][0, :3, 2].numpy()
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        qd = null @ rng.normal(size=null.shape[1])
+        qd /= np.max(np.abs(qd[6:]) / km.limits.velocity)
+        assert n @ jac[:3] @ qd <= b.speed + 1e-9
+    assert 10.0 < b.speed < 60.0
+
+
+def test_verification_detects_sole_drift_of_the_raw_warm_start(setup):
+    prob, tree, pairs, *_ = setup
+    from swingopt.robots.dynamics import zmp
+
+    raw = prob.warm_start(1.6)
+    margins = {m.name: m for m in verify(prob, raw, 200.0, zmp_fn=lambda q, qd, qdd: zmp(tree, q, qd, qdd), capsule_fn=pairs)}
+    assert not margins["sole_position"].ok and margins["sole_position"].worst_margin < -1e-3
+    assert margins["joint_velocity"].ok
+    assert margins["hit_pose"].ok
