@@ -142,3 +142,24 @@ def test_verification_detects_sole_drift_of_the_raw_warm_start(setup):
     assert not margins["sole_position"].ok and margins["sole_position"].worst_margin < -1e-3
     assert margins["joint_velocity"].ok
     assert margins["hit_pose"].ok
+
+
+def test_zmp_of_a_swing_with_fixed_soles_matches_pybullet(swing_model, setup, tmp_path):
+    """The robot driven kinematically along a swing (soles held by Eq. 11): our ZMP vs PyBullet's inverse dynamics."""
+    from test_dynamics import _BulletZmp
+
+    from swingopt.robots.dynamics import zmp
+    from swingopt.stages.offline.verify import dense_samples
+
+    prob, tree, *_, x = setup
+    s = dense_samples(prob, x, 50.0)
+    ours = zmp(tree, s.q, s.qd, s.qdd).numpy()
+    bullet = _BulletZmp(swing_model, tmp_path)
+    try:
+        ref = np.array([bullet.wrench_and_zmp(s.q[k].numpy(), s.qd[k].numpy(), s.qdd[k].numpy())[2] for k in range(len(s.t))])
+    finally:
+        bullet.close()
+    rms = float(np.sqrt(np.mean(np.sum((ours - ref) ** 2, axis=1))))
+    assert rms < 0.01  # the issue's bound; measured ~1e-11 m
+    assert rms < 1e-6
+    assert np.ptp(ours[:, 0]) > 0.02  # the swing moves the ZMP: the comparison is not trivial
