@@ -109,6 +109,7 @@ class OfflineConf:
     collision: bool = True
     solver: str = "slsqp"
     max_iterations: int = 100  # per band of the schedule
+    refinements: int = 2  # exchange steps: add dense-grid violation times to the grid and re-solve
     tolerance: float = 1e-8
     verify_rate_hz: float = 1000.0
     sample_rate_hz: float = 500.0  # dense samples written to offline.mcap

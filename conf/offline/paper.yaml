@@ -17,6 +17,7 @@ zmp: true
 collision: true
 solver: slsqp
 max_iterations: 100
+refinements: 2
 tolerance: 1.0e-8
 verify_rate_hz: 1000.0
 sample_rate_hz: 500.0

@@ -126,11 +126,21 @@ class SwingProblem:
         self.zmp_fn, self.capsule_fn, self.pair_names = zmp_fn, capsule_fn, pair_names or []
 
         n_grid = int(np.ceil(settings.duration * settings.grid_rate_hz)) + 1
-        self.grid = torch.linspace(0.0, settings.duration, n_grid, dtype=DT)
-        self.basis_n = [self.spline.basis(self.grid, o) @ self.elim.null for o in range(3)]  # (T, m-6) each
-        self.basis_part = [self.spline.basis(self.grid, o) @ self.elim.particular for o in range(3)]  # (T, K)
+        self.set_grid(torch.linspace(0.0, settings.duration, n_grid, dtype=DT))
         self.jerk_gram = self.spline.jerk_gram()
         self._linear = self._linear_constraints()
+
+    def set_grid(self, times: torch.Tensor) -> None:
+        """Use ``times`` (T,) [s] as the grid of the per-sample families (Eqs. 11, 13, 14)."""
+        self.grid = torch.unique(torch.as_tensor(times, dtype=DT))  # sorted
+        self.basis_n = [self.spline.basis(self.grid, o) @ self.elim.null for o in range(3)]  # (T, m-6) each
+        self.basis_part = [self.spline.basis(self.grid, o) @ self.elim.particular for o in range(3)]  # (T, K)
+
+    def refine_grid(self, times) -> int:
+        """Add ``times`` [s] to the grid (the exchange step of a semi-infinite program); return how many were new."""
+        before = len(self.grid)
+        self.set_grid(torch.cat([self.grid, torch.as_tensor(np.asarray(times, float), dtype=DT)]))
+        return len(self.grid) - before
 
     # ------------------------------------------------------------------ variables
     def unpack(self, x) -> tuple[torch.Tensor, torch.Tensor]:

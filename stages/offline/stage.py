@@ -31,7 +31,7 @@ from swingopt.stages.keypose import SUPPORT_SCHEMA
 from swingopt.stages.offline.problem import ProblemSettings, SwingProblem
 from swingopt.stages.offline.solver import SolveResult
 from swingopt.stages.offline.speed_bound import speed_bound
-from swingopt.stages.offline.verify import FamilyMargin, dense_samples, verify
+from swingopt.stages.offline.verify import FamilyMargin, dense_samples, verify, violation_times
 from swingopt.stages.scene import scene_message, tf_message
 
 PAPER = {"hit_time_s": 1.596, "peak_speed_m_s": 14.6, "speed_at_hit_m_s": 14.6}
@@ -96,8 +96,10 @@ def check_feasible(prob: SwingProblem, off: OfflineConf, pairs: PairDistances) -
                                   f"the {['initial', 'hitting', 'final'][k]} key pose already has {pairs.names[j]} at {d[k, j]:.4f} m")
 
 
-def solve_offline(prob: SwingProblem, off: OfflineConf, log) -> tuple[np.ndarray, list[SolveResult]]:
-    """Warm start, restore the soles, then solve each band of the schedule ending at the configured band."""
+def solve_offline(prob: SwingProblem, off: OfflineConf, log, zmp_fn=None, capsule_fn=None) -> tuple[np.ndarray, list[SolveResult]]:
+    """Warm start, restore the soles, solve each band of the schedule ending at the configured band, then
+    refine: add the times where the dense grid shows a violation to the optimisation grid and re-solve
+    (at most ``off.refinements`` times)."""
     from swingopt.stages.offline.backends import BACKENDS
 
     solve = BACKENDS[off.solver]
@@ -109,6 +111,16 @@ def solve_offline(prob: SwingProblem, off: OfflineConf, log) -> tuple[np.ndarray
         log.info("offline: band %d/%d: soles within %.1e m / %.1e rad (%s)", k, len(bands), band, prob.s.sole_band_rad, off.solver)
         res = solve(prob, x, max_iterations=off.max_iterations, tolerance=off.tolerance, progress_every=10)
         log.info("offline: band %d/%d: %s after %d iterations, %.1f s", k, len(bands), res.status, res.iterations, res.wall_time_s)
+        results.append(res)
+        x = res.x
+    for r in range(off.refinements):
+        times = violation_times(prob, x, off.verify_rate_hz, zmp_fn=zmp_fn if off.zmp else None, capsule_fn=capsule_fn if off.collision else None)
+        if len(times) == 0:
+            break
+        added = prob.refine_grid(times)
+        log.info("offline: refinement %d: %d grid times added where the %.0f Hz check found violations (grid now %d)",
+                 r + 1, added, off.verify_rate_hz, len(prob.grid))
+        res = solve(prob, x, max_iterations=off.max_iterations, tolerance=off.tolerance, progress_every=10)
         results.append(res)
         x = res.x
     return x, results
@@ -146,8 +158,8 @@ class OfflineStage(Stage):
         prob, tree, pairs = build_problem(sm, key_q, soles, off)
         ctx.log.info("offline: %d variables, grid %d samples at %.0f Hz", prob.n_x, len(prob.grid), off.grid_rate_hz)
         check_feasible(prob, off, pairs)
-        x, results = solve_offline(prob, off, ctx.log)
         zmp_fn = (lambda q, qd, qdd: zmp(tree, q, qd, qdd)) if off.zmp else None
+        x, results = solve_offline(prob, off, ctx.log, zmp_fn=zmp_fn, capsule_fn=pairs)
         margins = verify(prob, x, off.verify_rate_hz, zmp_fn=zmp_fn, capsule_fn=pairs if off.collision else None)
         ctx.log.info("offline: verification on a %.0f Hz grid\n%s", off.verify_rate_hz, margin_table(margins))
         failed = [m for m in margins if m.hard and not m.ok]
@@ -206,7 +218,8 @@ class OfflineStage(Stage):
             "n_fun": sum(r.n_fun for r in results), "n_jac": sum(r.n_jac for r in results),
             "fun_time_s": sum(r.fun_time_s for r in results), "jac_time_s": sum(r.jac_time_s for r in results),
             "history": [list(h) for r in results for h in r.history],
-            "bands": [{"band_m": b, "iterations": r.iterations, "status": r.status} for b, r in zip([*off.band_schedule, off.sole_band_m], results)],
+            "runs": [{"iterations": r.iterations, "status": r.status, "wall_time_s": r.wall_time_s} for r in results],
+            "grid_size": len(prob.grid),
         }, 0)
         out.write("/offline/summary", {
             "preset": off.preset, "hit_time_s": t_h, "speed_at_hit_m_s": speed_hit, "peak_speed_m_s": float(speed[peak]),

@@ -83,6 +83,34 @@ def _margin(name, quantity, values, unit, tol, labels, times, hard=True) -> Fami
     return FamilyMargin(name, quantity, worst, unit, tol, labels[j], float(times[i]), worst >= -tol, hard)
 
 
+def violation_times(problem, x, rate_hz: float = 1000.0, zmp_fn=None, capsule_fn=None, max_new: int = 20) -> np.ndarray:
+    """Times [s] of the local worst violations of the per-sample families (sole band, ZMP, collision) on a dense grid.
+
+    These are added to the optimisation grid by the exchange loop of the offline stage.
+    """
+    s = dense_samples(problem, x, rate_hz)
+    t = s.t.numpy()
+    worst = np.zeros(len(t))  # most negative margin per time
+    with torch.no_grad():
+        poses = problem.km.link_poses(s.q, [sp.frame for sp in problem.soles.values()])
+        for sp in problem.soles.values():
+            tr = poses[sp.frame]
+            dp = (tr[:, :3, 3] - torch.as_tensor(sp.position, dtype=DT)).abs().max(1).values.numpy()
+            dr = rotation_log(tr[:, :3, :3] @ torch.as_tensor(sp.rotation, dtype=DT).T).abs().max(1).values.numpy()
+            worst = np.minimum(worst, np.minimum(problem.s.sole_band_m * 1.05 - dp, problem.s.sole_band_rad * 1.05 - dr))
+        if zmp_fn is not None:
+            z = zmp_fn(s.q, s.qd, s.qdd).numpy()
+            d = np.array([signed_distance(problem.polygon.hull, p) for p in z]) - problem.s.zmp_margin
+            worst = np.minimum(worst, d + 2e-4)
+        if capsule_fn is not None:
+            worst = np.minimum(worst, capsule_fn(s.q).numpy().min(1) - problem.s.collision_margin + 2e-4)
+    bad = worst < 0
+    # local minima of the margin inside each violated run
+    picks = [i for i in range(len(t)) if bad[i] and (i == 0 or worst[i] <= worst[i - 1]) and (i == len(t) - 1 or worst[i] <= worst[i + 1])]
+    picks = sorted(picks, key=lambda i: worst[i])[:max_new]
+    return t[sorted(picks)]
+
+
 def verify(problem, x, rate_hz: float = 1000.0, zmp_fn=None, capsule_fn=None) -> list[FamilyMargin]:
     """Check every constraint family of ``problem`` at ``x`` on a grid of ``rate_hz``."""
     s = dense_samples(problem, x, rate_hz)
