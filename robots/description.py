@@ -12,9 +12,8 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
 
-import yaml
-
 from swingopt.pipeline.errors import RobotModelError
+from swingopt.robots.figures import load_yaml_mapping
 
 PACKAGE_DIR = Path(__file__).resolve().parent
 
@@ -130,14 +129,7 @@ def load_description(folder: str | Path, validate_urdf: bool = True) -> RobotDes
     """
     folder = Path(folder)
     path = folder / "robot.yaml"
-    if not path.is_file():
-        raise RobotModelError(path, "robot.yaml does not exist")
-    try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise RobotModelError(path, f"not valid YAML: {exc}") from None
-    if not isinstance(data, dict):
-        raise RobotModelError(path, "top level must be a mapping")
+    data = load_yaml_mapping(path, "robot.yaml")
     soles = {}
     sole_data = _need(path, data, "soles")
     for side in ("left", "right"):

@@ -85,6 +85,23 @@ class RobotFigures:
         return [j.name for j in self.joints]
 
 
+def load_yaml_mapping(path: Path, what: str) -> dict:
+    """Read a YAML file whose top level is a mapping.
+
+    Raises:
+        RobotModelError: missing file, invalid YAML, or another top level; naming ``path``.
+    """
+    if not path.is_file():
+        raise RobotModelError(path, f"{what} does not exist")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise RobotModelError(path, f"not valid YAML: {exc}") from None
+    if not isinstance(data, dict):
+        raise RobotModelError(path, "top level must be a mapping")
+    return data
+
+
 def _vec(path: Path, where: str, value, n: int) -> tuple[float, ...]:
     try:
         arr = tuple(float(v) for v in value)
@@ -123,14 +140,7 @@ def load_figures(path: str | Path) -> RobotFigures:
         RobotModelError: the file is missing, not YAML, or lacks required entries.
     """
     path = Path(path)
-    if not path.is_file():
-        raise RobotModelError(path, "figures file does not exist")
-    try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise RobotModelError(path, f"not valid YAML: {exc}") from None
-    if not isinstance(data, dict):
-        raise RobotModelError(path, "top level must be a mapping")
+    data = load_yaml_mapping(path, "figures file")
     for key in ("root_link", "joints", "links"):
         if key not in data:
             raise RobotModelError(path, f"missing top-level key '{key}'", ["robot", "root_link", "joints", "links", "frames"])
