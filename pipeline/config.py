@@ -112,6 +112,8 @@ class OfflineConf:
     refinements: int = 2  # exchange steps: add dense-grid violation times to the grid and re-solve
     tolerance: float = 1e-8
     verify_rate_hz: float = 1000.0
+    max_sole_drift_m: float = 5e-4  # verification: allowed sole position drift on the dense grid [m]
+    max_sole_drift_rad: float = 1e-3  # verification: allowed sole rotation drift [rad]
     sample_rate_hz: float = 500.0  # dense samples written to offline.mcap
     render: bool = True
 
@@ -202,7 +204,8 @@ def validate(cfg: DictConfig | SwingoptConf) -> SwingoptConf:
         raise ConfigError("offline.degree", off.degree, "an integer >= 3 (the jerk of Eq. 9 needs a third derivative)")
     if off.n_ctrl < off.degree + 7:
         raise ConfigError("offline.n_ctrl", off.n_ctrl, f">= degree + 7 = {off.degree + 7} (6 boundary conditions, the hit pose and a free coefficient)")
-    for key in ("duration_s", "grid_rate_hz", "sole_band_m", "sole_band_rad", "verify_rate_hz", "sample_rate_hz", "tolerance"):
+    for key in ("duration_s", "grid_rate_hz", "sole_band_m", "sole_band_rad", "verify_rate_hz", "sample_rate_hz", "tolerance",
+                "max_sole_drift_m", "max_sole_drift_rad"):
         _positive(f"offline.{key}", getattr(off, key))
     if not 0 < off.weight <= 1:
         raise ConfigError("offline.weight", off.weight, "0 < w <= 1")

@@ -20,5 +20,7 @@ max_iterations: 100
 refinements: 2
 tolerance: 1.0e-8
 verify_rate_hz: 1000.0
+max_sole_drift_m: 5.0e-4
+max_sole_drift_rad: 1.0e-3
 sample_rate_hz: 500.0
 render: true

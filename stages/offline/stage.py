@@ -160,7 +160,8 @@ class OfflineStage(Stage):
         check_feasible(prob, off, pairs)
         zmp_fn = (lambda q, qd, qdd: zmp(tree, q, qd, qdd)) if off.zmp else None
         x, results = solve_offline(prob, off, ctx.log, zmp_fn=zmp_fn, capsule_fn=pairs)
-        margins = verify(prob, x, off.verify_rate_hz, zmp_fn=zmp_fn, capsule_fn=pairs if off.collision else None)
+        margins = verify(prob, x, off.verify_rate_hz, zmp_fn=zmp_fn, capsule_fn=pairs if off.collision else None,
+                         max_sole_drift_m=off.max_sole_drift_m, max_sole_drift_rad=off.max_sole_drift_rad)
         ctx.log.info("offline: verification on a %.0f Hz grid\n%s", off.verify_rate_hz, margin_table(margins))
         failed = [m for m in margins if m.hard and not m.ok]
         if failed:

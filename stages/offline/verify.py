@@ -111,8 +111,12 @@ def violation_times(problem, x, rate_hz: float = 1000.0, zmp_fn=None, capsule_fn
     return t[sorted(picks)]
 
 
-def verify(problem, x, rate_hz: float = 1000.0, zmp_fn=None, capsule_fn=None) -> list[FamilyMargin]:
-    """Check every constraint family of ``problem`` at ``x`` on a grid of ``rate_hz``."""
+def verify(problem, x, rate_hz: float = 1000.0, zmp_fn=None, capsule_fn=None, max_sole_drift_m: float = SOLE_DRIFT_M,
+           max_sole_drift_rad: float = SOLE_DRIFT_RAD) -> list[FamilyMargin]:
+    """Check every constraint family of ``problem`` at ``x`` on a grid of ``rate_hz``.
+
+    Sole drift margins are ``max_sole_drift_* - drift`` (the issue's 0.5 mm and 1e-3 rad by default).
+    """
     s = dense_samples(problem, x, rate_hz)
     km = problem.km
     t = s.t.numpy()
@@ -135,8 +139,8 @@ def verify(problem, x, rate_hz: float = 1000.0, zmp_fn=None, capsule_fn=None) ->
             drift_p.append((tr[:, :3, 3] - torch.as_tensor(sp.position, dtype=DT)).norm(dim=1).numpy())
             drift_r.append(rotation_log(tr[:, :3, :3] @ torch.as_tensor(sp.rotation, dtype=DT).T).norm(dim=1).numpy())
             sides.append(side)
-        out.append(_margin("sole_position", "0.5 mm minus sole position drift", SOLE_DRIFT_M - np.stack(drift_p, 1), "m", 0.0, sides, t))
-        out.append(_margin("sole_rotation", "1e-3 rad minus sole rotation drift", SOLE_DRIFT_RAD - np.stack(drift_r, 1), "rad", 0.0, sides, t))
+        out.append(_margin("sole_position", f"{max_sole_drift_m:g} m minus sole position drift", max_sole_drift_m - np.stack(drift_p, 1), "m", 0.0, sides, t))
+        out.append(_margin("sole_rotation", f"{max_sole_drift_rad:g} rad minus sole rotation drift", max_sole_drift_rad - np.stack(drift_r, 1), "rad", 0.0, sides, t))
         if zmp_fn is not None:
             zmp = zmp_fn(s.q, s.qd, s.qdd).numpy()
             hull = problem.polygon.hull
