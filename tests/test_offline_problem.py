@@ -163,3 +163,15 @@ def test_zmp_of_a_swing_with_fixed_soles_matches_pybullet(swing_model, setup, tm
     assert rms < 0.01  # the issue's bound; measured ~1e-11 m
     assert rms < 1e-6
     assert np.ptp(ours[:, 0]) > 0.02  # the swing moves the ZMP: the comparison is not trivial
+
+
+def test_closed_form_sole_jacobian_equals_autograd(setup):
+    """The closed-form sole Jacobian (inverse left Jacobian of SO(3)) equals reverse-mode autograd."""
+    prob, *_, x = setup
+    z, _ = prob.unpack(x)
+    z = z + 0.01  # away from the restored point: non-trivial rotation residuals
+    auto_val, auto_jac = prob._per_sample("sole", prob._sole_residual, z, (0,), [])
+    val, jac = prob._sole_residual_and_jacobian(z)
+    assert float(val[:, 3:6].abs().max()) > 1e-3
+    assert torch.allclose(val, auto_val, atol=1e-14)
+    assert torch.allclose(jac, auto_jac, atol=1e-12)

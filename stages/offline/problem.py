@@ -256,10 +256,46 @@ class SwingProblem:
             res.append(rotation_log(t[:, :3, :3] @ torch.as_tensor(sp.rotation, dtype=DT).T))
         return torch.cat(res, 1)  # (T, 12)
 
+    def _sole_residual_and_jacobian(self, z: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Sole residuals (T, 12) and their exact Jacobian (T, 12, n_x) in closed form.
+
+        Position rows: d p / d q = J_v. Rotation rows: phi = log(R R_t^T) has
+        d phi = J_l^{-1}(phi) omega, with the inverse left Jacobian of SO(3)
+        J_l^{-1}(phi) = I - [phi]x / 2 + (1/th^2 - (1 + cos th) / (2 th sin th)) [phi]x^2.
+        """
+        from swingopt.robots.rotations import skew
+
+        q = self.grid_state(z)[0].detach()
+        frames = [self.soles["left"].frame, self.soles["right"].frame]
+        need = set(frames) | {self.km.root_link}
+        for f in frames:
+            need |= {self.km._joint_child[i] for i in self.km._ancestors[f]}
+        poses = self.km.link_poses(q, sorted(need))
+        vals, jq = [], []
+        for side in ("left", "right"):
+            sp = self.soles[side]
+            t = poses[sp.frame]
+            jac = self.km.jacobian(q, sp.frame, poses=poses)  # (T, 6, K)
+            phi = rotation_log(t[:, :3, :3] @ torch.as_tensor(sp.rotation, dtype=DT).T)
+            th = phi.norm(dim=1)
+            small = th < 1e-6
+            ths = torch.where(small, torch.ones_like(th), th)
+            coef = torch.where(small, torch.full_like(th, 1.0 / 12.0), 1 / ths**2 - (1 + torch.cos(ths)) / (2 * ths * torch.sin(ths)))
+            k = skew(phi)
+            jl_inv = torch.eye(3, dtype=DT) - 0.5 * k + coef[:, None, None] * (k @ k)
+            vals += [t[:, :3, 3] - torch.as_tensor(sp.position, dtype=DT), phi]
+            jq += [jac[:, :3], jl_inv @ jac[:, 3:]]
+        val = torch.cat(vals, 1)  # (T, 12)
+        gq = torch.cat(jq, 1)  # (T, 12, K)
+        full = torch.zeros(val.shape[0], 12, self.n_x, dtype=DT)
+        full[:, :, : self.nz] = torch.einsum("trk,ti->trik", gq, self.basis_n[0]).reshape(val.shape[0], 12, -1)
+        return val, full
+
     def sole(self, z: torch.Tensor) -> FamilyEval:
         """Band constraints of Eq. 11: band - |residual| >= 0 per component and grid time."""
         axes = [f"{side} {kind} {a}" for side in ("left", "right") for kind in ("pos", "rot") for a in "xyz"]
-        val, jac = self._per_sample("sole", self._sole_residual, z, (0,), axes)
+        with torch.no_grad():
+            val, jac = self._sole_residual_and_jacobian(z)
         band = torch.tensor(([self.s.sole_band_m] * 3 + [self.s.sole_band_rad] * 3) * 2, dtype=DT)
         values = torch.cat([band - val, band + val], 1)
         jacs = torch.cat([-jac, jac], 1)
@@ -297,7 +333,8 @@ class SwingProblem:
     def sole_residuals(self, x) -> tuple[np.ndarray, np.ndarray]:
         """Raw sole residuals (T * 12,) and their Jacobian (T * 12, n_x) at x (for restoration)."""
         z, _ = self.unpack(x)
-        val, jac = self._per_sample("sole", self._sole_residual, z, (0,), [])
+        with torch.no_grad():
+            val, jac = self._sole_residual_and_jacobian(z)
         return val.reshape(-1).numpy(), jac.reshape(-1, self.n_x).numpy()
 
     def leg_columns(self) -> np.ndarray:
