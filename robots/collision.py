@@ -58,8 +58,11 @@ def link_capsules(urdf: str, links: set[str]) -> dict[str, Capsule]:
     return out
 
 
-def segment_distance(p1: torch.Tensor, q1: torch.Tensor, p2: torch.Tensor, q2: torch.Tensor) -> torch.Tensor:
-    """Distance (...,) between segments [p1, q1] and [p2, q2] (..., 3)."""
+def segment_distance(p1: torch.Tensor, q1: torch.Tensor, p2: torch.Tensor, q2: torch.Tensor, closest: bool = False):
+    """Distance (...,) between segments [p1, q1] and [p2, q2] (..., 3).
+
+    With ``closest=True`` also return the segment parameters s, t (...,) of the closest points.
+    """
     d1, d2, r = q1 - p1, q2 - p2, p1 - p2
     a = (d1 * d1).sum(-1)
     e = (d2 * d2).sum(-1)
@@ -73,7 +76,8 @@ def segment_distance(p1: torch.Tensor, q1: torch.Tensor, p2: torch.Tensor, q2: t
     s = torch.where(t < 0, (-c / a.clamp_min(eps)).clamp(0, 1), torch.where(t > 1, ((b - c) / a.clamp_min(eps)).clamp(0, 1), s))
     t = t.clamp(0, 1)
     diff = p1 + d1 * s.unsqueeze(-1) - (p2 + d2 * t.unsqueeze(-1))
-    return torch.sqrt((diff * diff).sum(-1) + 1e-18)
+    dist = torch.sqrt((diff * diff).sum(-1) + 1e-18)
+    return (dist, s, t) if closest else dist
 
 
 class PairDistances:
@@ -89,6 +93,38 @@ class PairDistances:
         self.model, self.pairs = model, [tuple(p) for p in pairs]
         self.capsules = link_capsules(urdf, {l for p in self.pairs for l in p})
         self.names = [f"{a}-{b}" for a, b in self.pairs]
+
+    def distances_and_jacobian(self, q: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Distances (T, n_pairs) [m] and their Jacobian (T, n_pairs, n_dof) in closed form.
+
+        The distance between closest points c_a, c_b is stationary in the segment
+        parameters, so d d / d q = u^T (J_{c_a} - J_{c_b}) with u the unit vector from c_b
+        to c_a and J_c = J_v - [c - o]x J_omega the Jacobian of a point fixed in its link.
+        """
+        from swingopt.robots.rotations import skew
+
+        km = self.model
+        links = sorted(self.capsules)
+        need = set(links) | {km.root_link}
+        for l in links:
+            need |= {km._joint_child[i] for i in km._ancestors[l]}
+        poses = km.link_poses(q, sorted(need))
+        jacs = {l: km.jacobian(q, l, poses=poses) for l in links}
+        ends = {}
+        for l in links:
+            c, t = self.capsules[l], poses[l]
+            ends[l] = tuple(t[:, :3, :3] @ torch.as_tensor(v, dtype=DT) + t[:, :3, 3] for v in (c.a, c.b))
+        dists, grads = [], []
+        for a, b in self.pairs:
+            d, s, t = segment_distance(*ends[a], *ends[b], closest=True)
+            ca = ends[a][0] + (ends[a][1] - ends[a][0]) * s.unsqueeze(-1)
+            cb = ends[b][0] + (ends[b][1] - ends[b][0]) * t.unsqueeze(-1)
+            u = (ca - cb) / d.unsqueeze(-1)
+            ja = jacs[a][:, :3] - skew(ca - poses[a][:, :3, 3]) @ jacs[a][:, 3:]
+            jb = jacs[b][:, :3] - skew(cb - poses[b][:, :3, 3]) @ jacs[b][:, 3:]
+            dists.append(d - self.capsules[a].radius - self.capsules[b].radius)
+            grads.append(torch.einsum("ti,tik->tk", u, ja - jb))
+        return torch.stack(dists, 1), torch.stack(grads, 1)
 
     def __call__(self, q: torch.Tensor) -> torch.Tensor:
         """(T, n_pairs) distances [m] at configurations q (T, n_dof)."""

@@ -175,3 +175,16 @@ def test_closed_form_sole_jacobian_equals_autograd(setup):
     assert float(val[:, 3:6].abs().max()) > 1e-3
     assert torch.allclose(val, auto_val, atol=1e-14)
     assert torch.allclose(jac, auto_jac, atol=1e-12)
+
+
+def test_closed_form_collision_jacobian_equals_autograd(setup):
+    prob, _, pairs, *_, x = setup
+    z, _ = prob.unpack(x)
+    q = prob.grid_state(z)[0].detach()
+    val, jac = pairs.distances_and_jacobian(q)
+    qa = q.clone().requires_grad_(True)
+    d = pairs(qa)
+    assert torch.allclose(val, d.detach(), atol=1e-14)
+    for j in range(d.shape[1]):
+        (g,) = torch.autograd.grad(d[:, j].sum(), qa, retain_graph=True)
+        assert torch.allclose(jac[:, j], g, atol=1e-10), pairs.names[j]

@@ -314,8 +314,15 @@ class SwingProblem:
         return FamilyEval("zmp", dist.reshape(-1).numpy(), djac.reshape(-1, self.n_x).numpy(), np.repeat(t, dist.shape[1]), labels * len(t))
 
     def collision(self, z: torch.Tensor) -> FamilyEval:
-        """Eq. 13: pair distance minus epsilon_c, >= 0."""
-        val, jac = self._per_sample("collision", lambda q, qd, qdd: self.capsule_fn(q), z, (0,), self.pair_names)
+        """Eq. 13: pair distance minus epsilon_c, >= 0 (closed-form Jacobian when the distance function has one)."""
+        if hasattr(self.capsule_fn, "distances_and_jacobian"):
+            with torch.no_grad():
+                val, gq = self.capsule_fn.distances_and_jacobian(self.grid_state(z)[0])
+            t_, r_ = val.shape
+            jac = torch.zeros(t_, r_, self.n_x, dtype=DT)
+            jac[:, :, : self.nz] = torch.einsum("trk,ti->trik", gq, self.basis_n[0]).reshape(t_, r_, -1)
+        else:
+            val, jac = self._per_sample("collision", lambda q, qd, qdd: self.capsule_fn(q), z, (0,), self.pair_names)
         dist = val - self.s.collision_margin
         t = self.grid.numpy()
         return FamilyEval("collision", dist.reshape(-1).numpy(), jac.reshape(-1, self.n_x).numpy(), np.repeat(t, dist.shape[1]), self.pair_names * len(t))
