@@ -1,0 +1,114 @@
+"""Wall time of the contact constraints on JAXON + racket: joint torques, forward and backward.
+
+Run: ``python benchmarks/contact_eval.py [--samples 53 1300] [--repeats 5] [--threads 0]``.
+For each T it prints the median wall time of :func:`swingopt.robots.contact.joint_torques`
+with the foot wrenches of :func:`~swingopt.robots.contact.foot_wrenches` (forward, no
+grad), of forward + one reverse-mode backward pass of ``tau.sum()`` w.r.t. (q, qd, qdd),
+and of forward + backward of all margins (friction and yaw of both soles, torque
+margins), on a smooth random trajectory (feet not constrained; timing only). On a shared
+or small machine ``--threads 1`` gives the steadier figures.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from collections.abc import Callable
+
+import numpy as np
+import torch
+
+from swingopt.pipeline.config import RobotConf
+from swingopt.robots.contact import (
+    foot_wrenches,
+    friction_margin,
+    joint_torques,
+    sole_torsion_radius,
+    torque_margin,
+    yaw_margin,
+)
+from swingopt.robots.dynamics import RigidBodyTree
+from swingopt.robots.loader import build_swing_model
+from swingopt.robots.support import SolePose
+
+
+def _median_time(fn: Callable[[], object], repeats: int) -> float:
+    """Median wall time [s] of ``fn()`` over ``repeats`` calls (after one warm-up call)."""
+    fn()
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def trajectory(n_dof: int, samples: int, seed: int = 0) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """A smooth random trajectory q(t) = q0 + a sin(w t + phi) over 1.3 s, with exact qd, qdd: 3 x (T, n_dof)."""
+    g = torch.Generator().manual_seed(seed)
+    t = torch.linspace(0.0, 1.3, samples, dtype=torch.float64).unsqueeze(-1)
+    q0 = 0.2 * torch.randn(n_dof, generator=g, dtype=torch.float64)
+    q0[2] = 1.0
+    amp = 0.3 * torch.rand(n_dof, generator=g, dtype=torch.float64)
+    w = 2.0 + 6.0 * torch.rand(n_dof, generator=g, dtype=torch.float64)
+    phi = 6.28 * torch.rand(n_dof, generator=g, dtype=torch.float64)
+    arg = w * t + phi
+    return q0 + amp * torch.sin(arg), amp * w * torch.cos(arg), -amp * w**2 * torch.sin(arg)
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--samples", type=int, nargs="+", default=[53, 1300])
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--threads", type=int, default=0, help="torch intra-op threads (0: torch default)")
+    args = parser.parse_args(argv)
+    if args.threads > 0:
+        torch.set_num_threads(args.threads)
+
+    sm = build_swing_model(RobotConf())
+    tree = RigidBodyTree(sm.kinematics, sm.urdf)
+    soles = {s: SolePose(s, sm.desc.soles[s].frame, np.array([0.0, y, 0.0]), 0.0) for s, y in (("left", 0.1), ("right", -0.1))}
+    frames = {s: p.frame for s, p in soles.items()}
+    centers = {s: p.position for s, p in soles.items()}
+    rho = sole_torsion_radius(sm.desc.soles["left"].x_range, sm.desc.soles["left"].y_range)
+    effort = sm.kinematics.limits.effort
+    print(f"JAXON + racket: {tree.n_links} links, n_dof = {sm.kinematics.n_dof}, torch {torch.__version__}, "
+          f"{torch.get_num_threads()} threads, median of {args.repeats}")
+    for samples in args.samples:
+        q, qd, qdd = trajectory(sm.kinematics.n_dof, samples)
+        leaves = [x.clone().requires_grad_(True) for x in (q, qd, qdd)]
+
+        def torques(a, b, c) -> torch.Tensor:
+            lm = tree.link_motion(a, b, c)  # one forward pass shared by both
+            return joint_torques(tree, a, b, c, foot_wrenches(tree, a, b, c, soles, motion=lm), frames, centers=centers, motion=lm)
+
+        def forward() -> None:
+            with torch.no_grad():
+                torques(q, qd, qdd)
+
+        def forward_backward() -> None:
+            for x in leaves:
+                x.grad = None
+            torques(*leaves).sum().backward()
+
+        def margins_forward_backward() -> None:
+            for x in leaves:
+                x.grad = None
+            lm = tree.link_motion(*leaves)
+            feet = foot_wrenches(tree, *leaves, soles, motion=lm)
+            tau = joint_torques(tree, *leaves, feet, frames, centers=centers, motion=lm)
+            out = torque_margin(tau, effort, 0.8).sum()
+            for f, n in feet.values():
+                out = out + friction_margin(f, 0.5).sum() + yaw_margin(f, n, 0.5, rho).sum()
+            out.backward()
+
+        t_f = _median_time(forward, args.repeats)
+        t_fb = _median_time(forward_backward, args.repeats)
+        t_all = _median_time(margins_forward_backward, args.repeats)
+        print(f"T = {samples:5d}: joint_torques (+ foot_wrenches) forward {1e3 * t_f:8.2f} ms | "
+              f"forward + backward {1e3 * t_fb:8.2f} ms | all margins forward + backward {1e3 * t_all:8.2f} ms")
+
+
+if __name__ == "__main__":
+    main()
