@@ -107,6 +107,9 @@ class OfflineConf:
     collision_margin_m: float = 0.03  # epsilon_c of Eq. 13 [m]
     zmp: bool = True
     collision: bool = True
+    torque_limit_fraction: Optional[float] = None  # beyond the paper: |tau_j| <= fraction * peak torque (null: off)
+    friction_mu: Optional[float] = None  # beyond the paper: friction cone of each sole (null: off)
+    yaw_moment: bool = False  # beyond the paper: |yaw moment of each sole| <= mu f_z rho (needs friction_mu)
     solver: str = "slsqp"
     max_iterations: int = 100  # per band of the schedule
     refinements: int = 2  # exchange steps: add dense-grid violation times to the grid and re-solve
@@ -215,6 +218,12 @@ def validate(cfg: DictConfig | SwingoptConf) -> SwingoptConf:
     lo_hi = list(off.hit_time_bounds_s)
     if len(lo_hi) != 2 or not 0 < lo_hi[0] < off.hit_time_init_s < lo_hi[1] < off.duration_s:
         raise ConfigError("offline.hit_time_bounds_s", lo_hi, f"[lo, hi] with 0 < lo < hit_time_init_s = {off.hit_time_init_s} < hi < duration_s = {off.duration_s}")
+    if off.torque_limit_fraction is not None and not 0 < off.torque_limit_fraction <= 1:
+        raise ConfigError("offline.torque_limit_fraction", off.torque_limit_fraction, "null or 0 < fraction <= 1")
+    if off.friction_mu is not None and not 0 < off.friction_mu <= 2:
+        raise ConfigError("offline.friction_mu", off.friction_mu, "null or 0 < mu <= 2")
+    if off.yaw_moment and off.friction_mu is None:
+        raise ConfigError("offline.yaw_moment", off.yaw_moment, "false, or set offline.friction_mu (the yaw limit is mu f_z rho)")
     if any(b <= 0 for b in off.band_schedule):
         raise ConfigError("offline.band_schedule", list(off.band_schedule), "positive band widths [m]")
     from swingopt.stages.offline.backends_registry import backend_names

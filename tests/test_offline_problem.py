@@ -188,3 +188,18 @@ def test_closed_form_collision_jacobian_equals_autograd(setup):
     for j in range(d.shape[1]):
         (g,) = torch.autograd.grad(d[:, j].sum(), qa, retain_graph=True)
         assert torch.allclose(jac[:, j], g, atol=1e-10), pairs.names[j]
+
+
+def test_extended_families_jacobians_match_finite_differences(swing_model, setup):
+    from swingopt.stages.offline.stage import build_problem
+
+    prob0, *_, keys, soles, x = setup
+    prob, _, _ = build_problem(swing_model, keys, soles, OfflineConf(grid_rate_hz=2.0, torque_limit_fraction=0.8, friction_mu=0.5, yaw_moment=True))
+    assert set(prob.extra_families) == {"torque", "friction", "yaw_moment"}
+    x = prob.restore_soles(prob.warm_start(1.6))
+    names = prob.km.dof_names
+    rng = np.random.default_rng(6)
+    for fam in prob.extra_families:
+        jac = prob.extra(prob.unpack(x)[0], fam).jac
+        cols = [j * prob.K + k for k in (2, 4, names.index("RLEG_JOINT5"), names.index("RARM_JOINT1")) for j in rng.choice(prob.elim.n_free, 1)]
+        _fd_check(lambda y: prob.extra(prob.unpack(y)[0], fam).values, jac, x, cols, h=1e-6, rtol=1e-4, atol=1e-4)

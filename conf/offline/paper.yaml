@@ -15,6 +15,10 @@ zmp_margin_m: 0.02
 collision_margin_m: 0.03
 zmp: true
 collision: true
+# beyond the paper (conf/offline/extended.yaml switches them on)
+torque_limit_fraction: null
+friction_mu: null
+yaw_moment: false
 solver: slsqp
 max_iterations: 100
 refinements: 2

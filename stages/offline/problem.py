@@ -105,10 +105,14 @@ class SwingProblem:
         settings: problem settings.
         zmp_fn: ``(q, qd, qdd) -> (T, 2)`` ZMP from full dynamics (None: no ZMP family).
         capsule_fn: ``q -> (T, n_pairs)`` pair distances (None: no collision family).
+        pair_names: names of the pairs.
+        extra_families: name -> (``(q, qd, qdd) -> (T, r)`` margins >= 0, row labels): the
+            families beyond the paper (joint torques, sole friction, yaw moment).
     """
 
     def __init__(self, sm: SwingModel, key_poses: np.ndarray, soles: dict[str, SolePose], settings: ProblemSettings,
-                 zmp_fn: Callable | None = None, capsule_fn: Callable | None = None, pair_names: list[str] | None = None) -> None:
+                 zmp_fn: Callable | None = None, capsule_fn: Callable | None = None, pair_names: list[str] | None = None,
+                 extra_families: dict[str, tuple[Callable, list[str]]] | None = None) -> None:
         self.sm, self.km, self.s = sm, sm.kinematics, settings
         self.key_poses = np.asarray(key_poses, float)
         self.K = self.km.n_dof
@@ -124,6 +128,7 @@ class SwingProblem:
         self.edge_normals = torch.stack([-edge[:, 1], edge[:, 0]], 1) / edge.norm(dim=1, keepdim=True)  # inward
         self.edge_offsets = (self.edge_normals * hull).sum(1)
         self.zmp_fn, self.capsule_fn, self.pair_names = zmp_fn, capsule_fn, pair_names or []
+        self.extra_families = dict(extra_families or {})
 
         n_grid = int(np.ceil(settings.duration * settings.grid_rate_hz)) + 1
         self.set_grid(torch.linspace(0.0, settings.duration, n_grid, dtype=DT))
@@ -327,6 +332,13 @@ class SwingProblem:
         t = self.grid.numpy()
         return FamilyEval("collision", dist.reshape(-1).numpy(), jac.reshape(-1, self.n_x).numpy(), np.repeat(t, dist.shape[1]), self.pair_names * len(t))
 
+    def extra(self, z: torch.Tensor, name: str) -> FamilyEval:
+        """One of the families beyond the paper: margins (T, r) >= 0 at every grid time."""
+        fn, labels = self.extra_families[name]
+        val, jac = self._per_sample(name, fn, z, (0, 1, 2), labels)
+        t = self.grid.numpy()
+        return FamilyEval(name, val.reshape(-1).numpy(), jac.reshape(-1, self.n_x).numpy(), np.repeat(t, val.shape[1]), list(labels) * len(t))
+
     def inequalities(self, x) -> list[FamilyEval]:
         """Every inequality family at x."""
         z, _ = self.unpack(x)
@@ -335,6 +347,7 @@ class SwingProblem:
             fams.append(self.zmp(z))
         if self.s.use_collision and self.capsule_fn is not None:
             fams.append(self.collision(z))
+        fams += [self.extra(z, name) for name in self.extra_families]
         return fams
 
     def sole_residuals(self, x) -> tuple[np.ndarray, np.ndarray]:

@@ -49,12 +49,50 @@ def problem_settings(off: OfflineConf, band: float | None = None) -> ProblemSett
     )
 
 
+def extended_families(sm: SwingModel, tree: RigidBodyTree, soles: dict[str, SolePose], off: OfflineConf) -> dict:
+    """The families beyond the paper that ``off`` switches on: name -> (margin function, row labels).
+
+    * ``torque``: fraction x peak torque - |tau_j| for every joint, tau from the backward
+      Newton-Euler pass with the contact wrench split between the soles (robots/contact.py);
+    * ``friction``: mu f_z - |f_xy| for each sole;
+    * ``yaw_moment``: mu f_z rho - |n_z| for each sole, rho the sole's mean torsion radius.
+    """
+    from swingopt.robots import contact
+
+    fams = {}
+    frames = {side: sp.frame for side, sp in soles.items()}
+    if off.torque_limit_fraction is not None:
+        effort = torch.as_tensor(sm.kinematics.limits.effort, dtype=torch.float64)
+
+        def torque(q, qd, qdd):
+            feet = contact.foot_wrenches(tree, q, qd, qdd, soles)
+            tau = contact.joint_torques(tree, q, qd, qdd, feet, frames, centers=soles)
+            return contact.torque_margin(tau, effort, off.torque_limit_fraction)
+
+        fams["torque"] = (torque, list(sm.kinematics.joint_names))
+    if off.friction_mu is not None:
+        radius = {side: contact.sole_torsion_radius(sm.desc.soles[side].x_range, sm.desc.soles[side].y_range) for side in soles}
+
+        def friction(q, qd, qdd):
+            feet = contact.foot_wrenches(tree, q, qd, qdd, soles)
+            return torch.stack([contact.friction_margin(feet[s][0], off.friction_mu) for s in ("left", "right")], 1)
+
+        fams["friction"] = (friction, ["left", "right"])
+        if off.yaw_moment:
+            def yaw(q, qd, qdd):
+                feet = contact.foot_wrenches(tree, q, qd, qdd, soles)
+                return torch.stack([contact.yaw_margin(feet[s][0], feet[s][1], off.friction_mu, radius[s]) for s in ("left", "right")], 1)
+
+            fams["yaw_moment"] = (yaw, ["left", "right"])
+    return fams
+
+
 def build_problem(sm: SwingModel, key_q: np.ndarray, soles: dict[str, SolePose], off: OfflineConf) -> tuple[SwingProblem, RigidBodyTree, PairDistances]:
-    """The NLP with full-dynamics ZMP and capsule distances."""
+    """The NLP with full-dynamics ZMP, capsule distances and the switched-on families beyond the paper."""
     tree = RigidBodyTree(sm.kinematics, sm.urdf)
     pairs = PairDistances(sm.kinematics, sm.urdf, list(sm.desc.collision_pairs))
     prob = SwingProblem(sm, key_q, soles, problem_settings(off), zmp_fn=lambda q, qd, qdd: zmp(tree, q, qd, qdd),
-                        capsule_fn=pairs, pair_names=pairs.names)
+                        capsule_fn=pairs, pair_names=pairs.names, extra_families=extended_families(sm, tree, soles, off))
     return prob, tree, pairs
 
 

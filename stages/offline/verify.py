@@ -28,6 +28,14 @@ ZMP_TOL_M = 1e-3
 COLLISION_TOL_M = 1e-3
 
 
+EXTRA_UNITS = {
+    "torque": ("N m", "torque limit minus |joint torque|"),
+    "friction": ("N", "mu f_z minus |f_xy| of the sole"),
+    "yaw_moment": ("N m", "mu f_z rho minus |yaw moment| of the sole"),
+}
+EXTRA_TOL = {"torque": 1e-3, "friction": 1e-3, "yaw_moment": 1e-4}
+
+
 @dataclass(frozen=True)
 class FamilyMargin:
     """Worst margin of one constraint family on the dense grid.
@@ -149,4 +157,7 @@ def verify(problem, x, rate_hz: float = 1000.0, zmp_fn=None, capsule_fn=None, ma
         if capsule_fn is not None:
             dist = capsule_fn(s.q).numpy() - problem.s.collision_margin
             out.append(_margin("collision", "capsule distance minus epsilon_c", dist, "m", COLLISION_TOL_M, list(capsule_fn.names), t))
+        for name, (fn, labels) in getattr(problem, "extra_families", {}).items():
+            unit, quantity = EXTRA_UNITS.get(name, ("", name))
+            out.append(_margin(name, quantity, fn(s.q, s.qd, s.qdd).numpy(), unit, EXTRA_TOL.get(name, 0.0), list(labels), t))
     return out

@@ -1,0 +1,10 @@
+# Beyond the paper: joint torque limits, sole friction and yaw moment (the paper's robot slipped).
+# Run: swingopt stages=[offline] offline=extended
+defaults:
+  - paper
+  - _self_
+
+preset: extended
+torque_limit_fraction: 0.8   # |tau_j| <= 0.8 x the figures' peak torque, from inverse dynamics
+friction_mu: 0.5             # below the validation floor's 0.8
+yaw_moment: true             # |n_z| <= mu f_z rho per sole
