@@ -12,6 +12,8 @@ defaults:
 stages: [model, keypose]
 # Recompute stages even when their artefact in the run dir is up to date.
 force: false
+# torch intra-op threads per job (1 is fastest for these batch sizes on 2 cores; measured in docs/solver_choice.md)
+torch_threads: 1
 # Use existing artefacts instead of running their stages, e.g. inputs.model=/path/to/model.mcap
 inputs:
   model: null

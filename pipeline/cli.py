@@ -34,6 +34,9 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
     from swingopt.pipeline.runner import run_stages
 
     conf = validate(cfg)
+    import torch
+
+    torch.set_num_threads(conf.torch_threads)  # per job: joblib workers are reused, so set it every time
     result = run_stages(conf, OmegaConf.to_container(cfg, resolve=True), run_dir)
     summary = {"run_dir": str(run_dir), "stages": {r.name: {"status": r.status, "artefact": str(r.path)} for r in result.records}}
     if conf.report.enabled:

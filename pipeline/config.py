@@ -110,10 +110,10 @@ class OfflineConf:
     torque_limit_fraction: Optional[float] = None  # beyond the paper: |tau_j| <= fraction * peak torque (null: off)
     friction_mu: Optional[float] = None  # beyond the paper: friction cone of each sole (null: off)
     yaw_moment: bool = False  # beyond the paper: |yaw moment of each sole| <= mu f_z rho (needs friction_mu)
-    solver: str = "slsqp"
-    max_iterations: int = 100  # per band of the schedule
+    solver: str = "snopt"  # slsqp | snopt | ipopt (docs/solver_choice.md)
+    max_iterations: int = 300  # per band of the schedule
     refinements: int = 2  # exchange steps: add dense-grid violation times to the grid and re-solve
-    tolerance: float = 1e-8
+    tolerance: float = 1e-6
     verify_rate_hz: float = 1000.0
     max_sole_drift_m: float = 5e-4  # verification: allowed sole position drift on the dense grid [m]
     max_sole_drift_rad: float = 1e-3  # verification: allowed sole rotation drift [rad]
@@ -151,6 +151,7 @@ class SwingoptConf:
 
     stages: list[str] = field(default_factory=lambda: ["model", "keypose"])
     force: bool = False  # recompute stages even when their artefact is up to date
+    torch_threads: int = 1  # torch intra-op threads per job (1 is fastest for these small batches on 2 cores)
     inputs: InputsConf = field(default_factory=InputsConf)
     robot: RobotConf = field(default_factory=RobotConf)
     keypose: KeyposeConf = field(default_factory=KeyposeConf)
@@ -202,6 +203,8 @@ def validate(cfg: DictConfig | SwingoptConf) -> SwingoptConf:
         foot = getattr(kp.feet, side)
         if len(foot.xyz) != 3:
             raise ConfigError(f"keypose.feet.{side}.xyz", list(foot.xyz), "a list of 3 numbers [m]")
+    if conf.torch_threads < 1:
+        raise ConfigError("torch_threads", conf.torch_threads, "an integer >= 1")
     off = conf.offline
     if off.degree < 3:
         raise ConfigError("offline.degree", off.degree, "an integer >= 3 (the jerk of Eq. 9 needs a third derivative)")

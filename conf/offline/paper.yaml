@@ -19,10 +19,10 @@ collision: true
 torque_limit_fraction: null
 friction_mu: null
 yaw_moment: false
-solver: slsqp
-max_iterations: 100
+solver: snopt             # chosen by measurement: docs/solver_choice.md
+max_iterations: 300
 refinements: 2
-tolerance: 1.0e-8
+tolerance: 1.0e-6          # SNOPT major feasibility / optimality tolerance
 verify_rate_hz: 1000.0
 max_sole_drift_m: 5.0e-4
 max_sole_drift_rad: 1.0e-3

@@ -10,4 +10,6 @@ def backend_names() -> list[str]:
     names = ["slsqp"]
     if importlib.util.find_spec("pydrake") is not None:
         names += ["snopt", "ipopt"]
+    if importlib.util.find_spec("casadi") is not None:
+        names.append("casadi_ipopt")
     return names
