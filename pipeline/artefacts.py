@@ -167,7 +167,9 @@ def file_digest(path: str | Path) -> str:
 
 
 def _json_default(obj: Any) -> Any:
-    """``json.dumps`` hook: numpy arrays -> nested lists, numpy scalars -> Python scalars."""
+    """``json.dumps`` hook: numpy arrays and torch tensors -> nested lists, numpy scalars -> Python scalars."""
+    if type(obj).__module__ == "torch" and hasattr(obj, "detach"):  # torch.Tensor, without importing torch here
+        return obj.detach().cpu().numpy().tolist()
     if isinstance(obj, np.ndarray):
         return obj.tolist()
     if isinstance(obj, np.generic):

@@ -208,8 +208,8 @@ def validate(cfg: DictConfig | SwingoptConf) -> SwingoptConf:
     off = conf.offline
     if off.degree < 3:
         raise ConfigError("offline.degree", off.degree, "an integer >= 3 (the jerk of Eq. 9 needs a third derivative)")
-    if off.n_ctrl < off.degree + 7:
-        raise ConfigError("offline.n_ctrl", off.n_ctrl, f">= degree + 7 = {off.degree + 7} (6 boundary conditions, the hit pose and a free coefficient)")
+    if off.n_ctrl < max(off.degree + 1, 8):
+        raise ConfigError("offline.n_ctrl", off.n_ctrl, f">= max(degree + 1, 8) = {max(off.degree + 1, 8)} (6 boundary conditions, the hit pose and a free coefficient)")
     for key in ("duration_s", "grid_rate_hz", "sole_band_m", "sole_band_rad", "verify_rate_hz", "sample_rate_hz", "tolerance",
                 "max_sole_drift_m", "max_sole_drift_rad"):
         _positive(f"offline.{key}", getattr(off, key))

@@ -381,6 +381,35 @@ class SwingProblem:
                 break
         return x
 
+    def inequality_values(self, x) -> np.ndarray:
+        """Values of :meth:`inequalities` (same order) without any derivative (for finite-difference baselines)."""
+        z, _ = self.unpack(x)
+        a, b, fams, _ = self._linear
+        lin = a @ np.asarray(x, float) + b
+        out = [lin[[i for i, f in enumerate(fams) if f == name]] for name in ("joint_position", "joint_velocity")]
+        with torch.no_grad():
+            q, qd, qdd = self.grid_state(z)
+            r = self._sole_residual(q, qd, qdd)
+            band = torch.tensor(([self.s.sole_band_m] * 3 + [self.s.sole_band_rad] * 3) * 2, dtype=DT)
+            out.append(torch.cat([band - r, band + r], 1).reshape(-1).numpy())
+            if self.s.use_zmp and self.zmp_fn is not None:
+                p = self.zmp_fn(q, qd, qdd)
+                out.append((p @ self.edge_normals.T - self.edge_offsets - self.s.zmp_margin).reshape(-1).numpy())
+            if self.s.use_collision and self.capsule_fn is not None:
+                out.append((self.capsule_fn(q) - self.s.collision_margin).reshape(-1).numpy())
+            for name, (fn, _) in self.extra_families.items():
+                out.append(fn(q, qd, qdd).reshape(-1).numpy())
+        return np.concatenate(out)
+
+    def objective_value(self, x) -> float:
+        """f(x) of Eq. 9 without its gradient."""
+        with torch.no_grad():
+            z, t_h = self.unpack(x)
+            p = self.elim.control_points(z)
+            speed = self.racket_normal_speed(p, t_h.reshape(1))[0]
+            jerk = torch.einsum("ik,ij,jk->", p, self.jerk_gram, p)
+            return float(-self.s.weight * speed + (1 - self.s.weight) * jerk)
+
     # ------------------------------------------------------------------ warm start
     def warm_start(self, t_h: float) -> np.ndarray:
         """Minimum-jerk B-spline through the three key poses (hit at ``t_h``), as x."""

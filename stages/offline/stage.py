@@ -148,7 +148,7 @@ def solve_offline(prob: SwingProblem, off: OfflineConf, log, zmp_fn=None, capsul
         prob.s = problem_settings(off, band)
         log.info("offline: band %d/%d: soles within %.1e m / %.1e rad (%s)", k, len(bands), band, prob.s.sole_band_rad, off.solver)
         res = solve(prob, x, max_iterations=off.max_iterations, tolerance=off.tolerance, progress_every=10)
-        log.info("offline: band %d/%d: %s after %d iterations, %.1f s", k, len(bands), res.status, res.iterations, res.wall_time_s)
+        log.info("offline: band %d/%d: %s, %d evaluations, %.1f s", k, len(bands), res.status, res.n_jac, res.wall_time_s)
         results.append(res)
         x = res.x
     for r in range(off.refinements):
