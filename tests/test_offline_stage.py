@@ -12,8 +12,8 @@ from swingopt.pipeline.artefacts import read_artefact
 from swingopt.pipeline.errors import EXIT_CODE
 
 SMALL = (
-    "stages=[offline]", "offline.n_ctrl=11", "offline.grid_rate_hz=5", "offline.sole_band_m=1e-3", "offline.sole_band_rad=2e-3",
-    "offline.band_schedule=[]", "offline.max_sole_drift_m=5e-3", "offline.max_sole_drift_rad=1e-2", "offline.refinements=2",
+    "stages=[offline]", "offline.n_ctrl=11", "offline.grid_rate_hz=10", "offline.sole_band_m=1e-3", "offline.sole_band_rad=2e-3",
+    "offline.band_schedule=[]", "offline.max_sole_drift_m=5e-3", "offline.max_sole_drift_rad=1e-2", "offline.refinements=3",
     "offline.sample_rate_hz=100", "offline.render=false", "keypose.render=false",
 )
 
