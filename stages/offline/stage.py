@@ -228,7 +228,12 @@ class OfflineStage(Stage):
         bound = speed_bound(sm, prob.spline.evaluate(p, torch.tensor([t_h], dtype=torch.float64))[0].numpy(),
                             [s.frame for s in prob.soles.values()])
         qd_hit = prob.spline.evaluate(p, torch.tensor([t_h], dtype=torch.float64), 1)[0].numpy()
-        binding = [km.joint_names[j] for j in range(km.n_joints) if abs(qd_hit[6 + j]) >= km.limits.velocity[j] - 1e-3]
+        # binding at t_h: joints within 2 % of their velocity limit, and grid constraints active (margin < 1e-4)
+        # within +-50 ms of t_h
+        binding = [f"joint_velocity {km.joint_names[j]}" for j in range(km.n_joints) if abs(qd_hit[6 + j]) >= 0.98 * km.limits.velocity[j]]
+        for fam in prob.inequalities(x):
+            near = (np.abs(fam.times - t_h) <= 0.05) & (fam.values < 1e-4)
+            binding += sorted({f"{fam.name} {fam.labels[i]}" for i in np.flatnonzero(near)})
         ctx.log.info("offline: speed at t_h = %.3f s: %.2f m/s (peak %.2f m/s at %.3f s); kinematic bound %.2f m/s (%.0f %%)",
                      t_h, speed_hit, speed[peak], float(dense.t[peak]), bound.speed, 100 * speed_hit / bound.speed)
 
@@ -253,7 +258,7 @@ class OfflineStage(Stage):
         last = results[-1]
         out.write("/offline/solver", {
             "solver": off.solver, "status": last.status, "success": last.success,
-            "iterations": sum(r.iterations for r in results), "wall_time_s": sum(r.wall_time_s for r in results),
+            "iterations": sum(max(r.iterations, 0) for r in results), "wall_time_s": sum(r.wall_time_s for r in results),
             "n_fun": sum(r.n_fun for r in results), "n_jac": sum(r.n_jac for r in results),
             "fun_time_s": sum(r.fun_time_s for r in results), "jac_time_s": sum(r.jac_time_s for r in results),
             "history": [list(h) for r in results for h in r.history],
