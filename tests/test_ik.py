@@ -6,7 +6,6 @@ import math
 
 import numpy as np
 import pytest
-import torch
 from omegaconf import OmegaConf
 
 from swingopt.pipeline.config import KeyposeConf
@@ -14,7 +13,7 @@ from swingopt.pipeline.errors import SolverError
 from swingopt.robots.assembly import SWEET_SPOT_FRAME
 from swingopt.robots.ik import FrameTarget, solve_ik
 from swingopt.robots.racket_ik import solve_racket_ik
-from swingopt.stages.keypose import fit_root, foot_poses, sole_residuals, solve_key_poses
+from swingopt.stages.keypose import fit_root, sole_residuals, solve_key_poses
 
 TABLE = OmegaConf.load(__import__("swingopt.conf", fromlist=["x"]).__path__[0] + "/keypose/table1.yaml")
 

@@ -10,7 +10,6 @@ from omegaconf import OmegaConf
 from swingopt.pipeline.config import KeyposeConf, OfflineConf
 from swingopt.pipeline.errors import InfeasibleError
 from swingopt.stages.keypose import solve_key_poses
-from swingopt.stages.offline.problem import ProblemSettings
 from swingopt.stages.offline.speed_bound import speed_bound
 from swingopt.stages.offline.stage import build_problem, check_feasible
 from swingopt.stages.offline.verify import verify

@@ -203,7 +203,7 @@ class SwingProblem:
     # ------------------------------------------------------------------ linear inequalities (Eq. 12)
     def _linear_constraints(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[str], list[str]]:
         """Rows A x + b >= 0 for joint position and velocity limits on the control / difference points."""
-        km, m, K = self.km, self.s.n_ctrl, self.K
+        km, K = self.km, self.K
         null = self.elim.null.numpy()
         part = self.elim.particular.numpy()
         d1 = self.spline.difference_matrix(1).numpy()

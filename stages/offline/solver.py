@@ -15,10 +15,8 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-import torch
 from scipy.optimize import minimize
 
-from swingopt.pipeline.errors import SolverError
 from swingopt.stages.offline.problem import FamilyEval, SwingProblem
 
 log = logging.getLogger("swingopt")

@@ -11,7 +11,6 @@ with the margin table; no artefact is written then.
 from __future__ import annotations
 
 import tempfile
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -188,7 +187,6 @@ class OfflineStage(Stage):
         kp = ctx.artefact("keypose")
         urdf = kp.attachments["robot.urdf"].decode()
         sm = build_swing_model(ctx.conf.robot, urdf=urdf)
-        km = sm.kinematics
         key_q = np.array([m["q"] for _, m in kp.messages("/keypose/poses")])
         sup = kp.first("/keypose/support")
         soles = {side: SolePose(side, sm.desc.soles[side].frame, np.array(sup[f"{side}_sole"]["xyz"]), sup[f"{side}_sole"]["yaw_rad"])
