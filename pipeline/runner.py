@@ -142,10 +142,10 @@ def run_stages(conf: SwingoptConf, conf_dict: dict[str, Any], run_dir: Path, reg
     records = []
     for k, name in enumerate(order, 1):
         stage = stages[name]
-        inputs = {dep: provided.get(dep, run_dir / f"{dep}.mcap") for dep in stage.requires}
+        inputs = {dep: provided.get(dep, run_dir / registry[dep].produces()) for dep in stage.requires}
         digests = {dep: file_digest(p) for dep, p in inputs.items()}
         fp = fingerprint(name, conf_dict, stage.config_keys, digests)
-        path = run_dir / f"{name}.mcap"
+        path = run_dir / stage.produces()
         prov = read_provenance(path)
         if prov is not None and prov.fingerprint == fp and not conf.force:
             log.info("[%d/%d] %s: up to date, skipped (%s)", k, len(order), name, path.name)

@@ -46,14 +46,19 @@ class Stage(ABC):
     """A pipeline stage.
 
     Class attributes:
-        name: stage name; its artefact is ``<name>.mcap``.
-        requires: names of the stages whose artefacts it reads.
+        name: stage name.
+        requires: names of the stages whose artefacts it reads (``<stage>.mcap`` each).
         config_keys: top-level config sections its result depends on (part of its fingerprint).
     """
 
     name: ClassVar[str]
     requires: ClassVar[tuple[str, ...]] = ()
     config_keys: ClassVar[tuple[str, ...]] = ()
+
+    @classmethod
+    def produces(cls) -> str:
+        """File name of the artefact the stage writes in the run dir."""
+        return f"{cls.name}.mcap"
 
     def preflight(self, conf: SwingoptConf) -> None:
         """Check the stage's inputs from config before any stage runs (raise a SwingoptError)."""
