@@ -146,3 +146,10 @@ def test_report_can_be_rebuilt_from_the_mcap_files_alone(pipeline_run: Path, tmp
     assert proc.returncode == 0, proc.stderr
     html = (tmp_path / "report.html").read_text()
     assert "stage-keypose" in html and "RLEG_JOINT4" in html and os.path.getsize(tmp_path / "report.html") > 100_000
+
+
+def test_experiment_file_changes_only_its_keys(tmp_path):
+    proc = swingopt_cmd("experiment=long_racket", "--cfg", "job", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert "length: 0.72" in proc.stdout and "mass: 0.33" in proc.stdout
+    assert "head_length: 0.32" in proc.stdout  # untouched keys keep their defaults
