@@ -105,10 +105,7 @@ class PairDistances:
 
         km = self.model
         links = sorted(self.capsules)
-        need = set(links) | {km.root_link}
-        for l in links:
-            need |= {km._joint_child[i] for i in km._ancestors[l]}
-        poses = km.link_poses(q, sorted(need))
+        poses = km.link_poses(q, km.jacobian_frames(links))
         jacs = {l: km.jacobian(q, l, poses=poses) for l in links}
         ends = {}
         for l in links:

@@ -181,6 +181,15 @@ class RobotModel:
         """World pose (B, 4, 4) of one frame."""
         return self.link_poses(q, [frame])[frame]
 
+    def jacobian_frames(self, frames: list[str]) -> list[str]:
+        """Links whose poses :meth:`jacobian` needs for ``frames`` (pass them to :meth:`link_poses` once, then
+        reuse the poses for several Jacobians)."""
+        need = {self.root_link}
+        for frame in frames:
+            self._check_frame(frame)
+            need |= {frame} | {self._joint_child[i] for i in self._ancestors[frame]}
+        return sorted(need)
+
     def jacobian(self, q, frame: str, poses: dict[str, torch.Tensor] | None = None) -> torch.Tensor:
         """Geometric Jacobian (B, 6, n_dof) of ``frame``: rows [v (3); omega (3)] in world axes.
 
@@ -192,9 +201,8 @@ class RobotModel:
         q = self.as_q(q)
         self._check_frame(frame)
         anc = self._ancestors[frame]
-        need = [frame, self.root_link] + [self._joint_child[i] for i in anc]
         if poses is None:
-            poses = self.link_poses(q, need)
+            poses = self.link_poses(q, self.jacobian_frames([frame]))
         b = q.shape[0]
         p = poses[frame][:, :3, 3]  # (B, 3)
         jac = torch.zeros(b, 6, self.n_dof, dtype=DTYPE)

@@ -169,7 +169,7 @@ def test_closed_form_sole_jacobian_equals_autograd(setup):
     prob, *_, x = setup
     z, _ = prob.unpack(x)
     z = z + 0.01  # away from the restored point: non-trivial rotation residuals
-    auto_val, auto_jac = prob._per_sample("sole", prob._sole_residual, z, (0,), [])
+    auto_val, auto_jac = prob._per_sample(prob._sole_residual, z, (0,))
     val, jac = prob._sole_residual_and_jacobian(z)
     assert float(val[:, 3:6].abs().max()) > 1e-3
     assert torch.allclose(val, auto_val, atol=1e-14)

@@ -165,14 +165,10 @@ class SwingProblem:
         """n^T J(theta(t)) theta'(t) [m/s] at times t (T,)."""
         q = self.spline.evaluate(p, t.reshape(-1))
         qd = self.spline.evaluate(p, t.reshape(-1), 1)
-        poses = self.km.link_poses(q, [SWEET_SPOT_FRAME, self.km.root_link] + self._ancestor_frames())
+        poses = self.km.link_poses(q, self.km.jacobian_frames([SWEET_SPOT_FRAME]))
         jac = self.km.jacobian(q, SWEET_SPOT_FRAME, poses=poses)
         n = poses[SWEET_SPOT_FRAME][:, :3, 2]
         return torch.einsum("bi,bij,bj->b", n, jac[:, :3], qd)
-
-    def _ancestor_frames(self) -> list[str]:
-        km = self.km
-        return [km._joint_child[i] for i in km._ancestors[SWEET_SPOT_FRAME]]
 
     def objective(self, x) -> tuple[float, np.ndarray]:
         """f(x) of Eq. 9 and its gradient."""
@@ -236,7 +232,7 @@ class SwingProblem:
         """q, q', q'' on the grid, each (T, K)."""
         return [self.basis_part[o] + self.basis_n[o] @ z for o in range(3)]
 
-    def _per_sample(self, name: str, fn: Callable, z: torch.Tensor, orders: tuple[int, ...], labels: list[str]) -> tuple[torch.Tensor, torch.Tensor]:
+    def _per_sample(self, fn: Callable, z: torch.Tensor, orders: tuple[int, ...]) -> tuple[torch.Tensor, torch.Tensor]:
         """Values (T, r) and Jacobian (T, r, n_x) of a per-sample function of (q, q', q'')."""
         states = [s.detach().requires_grad_(o in orders) for o, s in enumerate(self.grid_state(z))]
         out = fn(*states)  # (T, r)
@@ -271,11 +267,7 @@ class SwingProblem:
         from swingopt.robots.rotations import skew
 
         q = self.grid_state(z)[0].detach()
-        frames = [self.soles["left"].frame, self.soles["right"].frame]
-        need = set(frames) | {self.km.root_link}
-        for f in frames:
-            need |= {self.km._joint_child[i] for i in self.km._ancestors[f]}
-        poses = self.km.link_poses(q, sorted(need))
+        poses = self.km.link_poses(q, self.km.jacobian_frames([self.soles["left"].frame, self.soles["right"].frame]))
         vals, jq = [], []
         for side in ("left", "right"):
             sp = self.soles[side]
@@ -311,7 +303,7 @@ class SwingProblem:
 
     def zmp(self, z: torch.Tensor) -> FamilyEval:
         """Eq. 14: inward distance of the ZMP to every support-polygon edge minus epsilon_b, >= 0."""
-        val, jac = self._per_sample("zmp", self.zmp_fn, z, (0, 1, 2), ["x", "y"])
+        val, jac = self._per_sample(self.zmp_fn, z, (0, 1, 2))
         dist = val @ self.edge_normals.T - self.edge_offsets - self.s.zmp_margin  # (T, E)
         djac = torch.einsum("ek,tkx->tex", self.edge_normals, jac)
         t = self.grid.numpy()
@@ -327,7 +319,7 @@ class SwingProblem:
             jac = torch.zeros(t_, r_, self.n_x, dtype=DT)
             jac[:, :, : self.nz] = torch.einsum("trk,ti->trik", gq, self.basis_n[0]).reshape(t_, r_, -1)
         else:
-            val, jac = self._per_sample("collision", lambda q, qd, qdd: self.capsule_fn(q), z, (0,), self.pair_names)
+            val, jac = self._per_sample(lambda q, qd, qdd: self.capsule_fn(q), z, (0,))
         dist = val - self.s.collision_margin
         t = self.grid.numpy()
         return FamilyEval("collision", dist.reshape(-1).numpy(), jac.reshape(-1, self.n_x).numpy(), np.repeat(t, dist.shape[1]), self.pair_names * len(t))
@@ -335,7 +327,7 @@ class SwingProblem:
     def extra(self, z: torch.Tensor, name: str) -> FamilyEval:
         """One of the families beyond the paper: margins (T, r) >= 0 at every grid time."""
         fn, labels = self.extra_families[name]
-        val, jac = self._per_sample(name, fn, z, (0, 1, 2), labels)
+        val, jac = self._per_sample(fn, z, (0, 1, 2))
         t = self.grid.numpy()
         return FamilyEval(name, val.reshape(-1).numpy(), jac.reshape(-1, self.n_x).numpy(), np.repeat(t, val.shape[1]), list(labels) * len(t))
 

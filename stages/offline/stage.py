@@ -215,7 +215,7 @@ class OfflineStage(Stage):
         dense = dense_samples(prob, x, off.sample_rate_hz)
         with torch.no_grad():
             speed = prob.racket_normal_speed(p, dense.t).numpy()
-            poses = km.link_poses(dense.q, [SWEET_SPOT_FRAME] + [km.root_link] + [km._joint_child[i] for i in km._ancestors[SWEET_SPOT_FRAME]])
+            poses = km.link_poses(dense.q, km.jacobian_frames([SWEET_SPOT_FRAME]))
             ss = poses[SWEET_SPOT_FRAME][:, :3, 3].numpy()
             jac = km.jacobian(dense.q, SWEET_SPOT_FRAME, poses=poses)
             ss_vel = torch.einsum("bij,bj->bi", jac[:, :3], dense.qd).numpy()
