@@ -27,6 +27,20 @@ def swing_model():
 
 
 @pytest.fixture(scope="session")
+def swing(swing_model):
+    """The swing model under the short name the dynamics tests use."""
+    return swing_model
+
+
+@pytest.fixture(scope="session")
+def tree(swing_model):
+    """Rigid-body tree (full dynamics) of the swing model."""
+    from swingopt.robots.dynamics import RigidBodyTree
+
+    return RigidBodyTree(swing_model.kinematics, swing_model.urdf)
+
+
+@pytest.fixture(scope="session")
 def pipeline_run(tmp_path_factory) -> Path:
     """Run dir of one default ``swingopt`` run (model, keypose, report)."""
     base = tmp_path_factory.mktemp("pipeline")

@@ -18,7 +18,6 @@ from scipy import integrate
 from scipy.spatial.transform import Rotation
 from test_dynamics import _BulletZmp, _random_states
 
-from swingopt.pipeline.config import RobotConf
 from swingopt.robots.contact import (
     foot_split,
     foot_wrenches,
@@ -30,8 +29,7 @@ from swingopt.robots.contact import (
     torque_margin,
     yaw_margin,
 )
-from swingopt.robots.dynamics import STANDARD_GRAVITY, RigidBodyTree, center_of_mass
-from swingopt.robots.loader import build_swing_model
+from swingopt.robots.dynamics import STANDARD_GRAVITY, center_of_mass
 from swingopt.robots.rotations import rotation_log
 from swingopt.robots.support import SolePose
 
@@ -40,16 +38,6 @@ G = STANDARD_GRAVITY
 MU = 0.5
 SIDES = ("left", "right")
 LEG_JOINTS = {side: [f"{p}LEG_JOINT{k}" for k in range(6)] for side, p in (("left", "L"), ("right", "R"))}
-
-
-@pytest.fixture(scope="module")
-def swing():
-    return build_swing_model(RobotConf())
-
-
-@pytest.fixture(scope="module")
-def tree(swing):
-    return RigidBodyTree(swing.kinematics, swing.urdf)
 
 
 def _frame_index(tree, frame: str) -> int:

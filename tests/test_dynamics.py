@@ -13,23 +13,11 @@ import pytest
 import torch
 from scipy.spatial.transform import Rotation
 
-from swingopt.pipeline.config import RobotConf
 from swingopt.robots.dynamics import STANDARD_GRAVITY, RigidBodyTree, center_of_mass, zmp
-from swingopt.robots.loader import build_swing_model
 from swingopt.robots.model import RobotModel
 
 DT = torch.float64
 G = STANDARD_GRAVITY
-
-
-@pytest.fixture(scope="module")
-def swing():
-    return build_swing_model(RobotConf())
-
-
-@pytest.fixture(scope="module")
-def tree(swing):
-    return RigidBodyTree(swing.kinematics, swing.urdf)
 
 
 def _random_states(n_dof: int, count: int, seed: int, scale: float = 0.3) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
