@@ -240,40 +240,55 @@ def _ranged_rows(jac: np.ndarray, values: list[np.ndarray]) -> tuple[np.ndarray,
     return np.asarray(keep)[order], np.asarray(width, float)[order]
 
 
-def _read_int(path: str, pattern: str) -> int:
+def _solve_drake(problem: SwingProblem, x0: np.ndarray, solver, options: dict, log_key: str, progress_every: int):
+    """Build the sparse program, solve it with a Drake solver and the given options.
+
+    ``log_key`` names the option that takes the solver's output file; its text is returned
+    (for the iteration count) and the file removed.
+
+    Returns:
+        (nlp, result, x, wall time [s], output-file text).
+    """
+    from pydrake.solvers import SolverOptions
+
+    t0 = time.perf_counter()
+    nlp = _SparseNLP(problem, x0, progress_every)
+    prog, xvar = _drake_program(nlp, x0)
+    opts = SolverOptions()
+    fd, out_file = tempfile.mkstemp(suffix=".solver.txt")
+    os.close(fd)
+    sid = solver.solver_id()
+    for key, val in {**options, log_key: out_file}.items():
+        opts.SetOption(sid, key, val)
     try:
-        with open(path, errors="replace") as fh:
-            found = re.findall(pattern, fh.read())
-        return int(found[-1]) if found else -1
-    except OSError:
-        return -1
+        res = solver.Solve(prog, np.asarray(x0, float), opts)
+        wall = time.perf_counter() - t0
+        with open(out_file, errors="replace") as fh:
+            text = fh.read()
+    finally:
+        os.unlink(out_file)
+    x = np.asarray(res.GetSolution(xvar), float)
+    nlp.report(x, "final")
+    return nlp, res, x, wall, text
+
+
+def _last_int(text: str, pattern: str) -> int:
+    found = re.findall(pattern, text)
+    return int(found[-1]) if found else -1
 
 
 def solve_swing_snopt(problem: SwingProblem, x0: np.ndarray, max_iterations: int = 200, tolerance: float = 1e-6,
                       progress_every: int = 10, options: dict | None = None) -> SolveResult:
     """SNOPT (sparse SQP, quasi-Newton Hessian) through Drake; ``tolerance`` sets the major
     feasibility and optimality tolerances."""
-    from pydrake.solvers import SnoptSolver, SolverOptions
+    from pydrake.solvers import SnoptSolver
 
-    t0 = time.perf_counter()
-    nlp = _SparseNLP(problem, x0, progress_every)
-    prog, xvar = _drake_program(nlp, x0)
-    solver = SnoptSolver()
-    opts = SolverOptions()
-    fd, print_file = tempfile.mkstemp(suffix=".snopt.txt")
-    os.close(fd)
-    sid = solver.solver_id()
-    for key, val in {"Major feasibility tolerance": tolerance, "Major optimality tolerance": tolerance,
-                     "Major iterations limit": int(max_iterations), "Iterations limit": 100000,
-                     "Superbasics limit": problem.n_x + 1, "Print file": print_file, **(options or {})}.items():
-        opts.SetOption(sid, key, val)
-    res = solver.Solve(prog, np.asarray(x0, float), opts)
-    wall = time.perf_counter() - t0
-    x = np.asarray(res.GetSolution(xvar), float)
+    opts = {"Major feasibility tolerance": tolerance, "Major optimality tolerance": tolerance,
+            "Major iterations limit": int(max_iterations), "Iterations limit": 100000,
+            "Superbasics limit": problem.n_x + 1, **(options or {})}
+    nlp, res, x, wall, text = _solve_drake(problem, x0, SnoptSolver(), opts, "Print file", progress_every)
+    its = _last_int(text, r"No\. of major iterations\s+(\d+)")
     info = res.get_solver_details().info
-    its = _read_int(print_file, r"No\. of major iterations\s+(\d+)")
-    os.unlink(print_file)
-    nlp.report(x, "final")
     # SNOPT info 1: optimality conditions satisfied; 3: requested accuracy could not be achieved.
     return SolveResult(x, bool(res.is_success()), f"SNOPT info {info} ({res.get_solution_result()})", its, wall,
                        nlp.n_fun, nlp.cache.n_jac, nlp.fun_time, nlp.cache.jac_time, nlp.history)
@@ -281,31 +296,17 @@ def solve_swing_snopt(problem: SwingProblem, x0: np.ndarray, max_iterations: int
 
 def solve_swing_ipopt(problem: SwingProblem, x0: np.ndarray, max_iterations: int = 200, tolerance: float = 1e-6,
                       progress_every: int = 10, options: dict | None = None) -> SolveResult:
-    """IPOPT (interior point, L-BFGS Hessian, MUMPS) through Drake; ``tolerance`` sets ``tol`` and
+    """IPOPT (interior point, L-BFGS Hessian) through Drake; ``tolerance`` sets ``tol`` and
     ``constr_viol_tol``."""
-    from pydrake.solvers import IpoptSolver, SolverOptions
+    from pydrake.solvers import IpoptSolver
 
-    t0 = time.perf_counter()
-    nlp = _SparseNLP(problem, x0, progress_every)
-    prog, xvar = _drake_program(nlp, x0)
-    solver = IpoptSolver()
-    opts = SolverOptions()
-    fd, out_file = tempfile.mkstemp(suffix=".ipopt.txt")
-    os.close(fd)
-    sid = solver.solver_id()
-    for key, val in {"tol": tolerance, "constr_viol_tol": tolerance, "acceptable_tol": 10 * tolerance,
-                     "max_iter": int(max_iterations), "hessian_approximation": "limited-memory",
-                     "print_level": 0, "output_file": out_file, "file_print_level": 3, **(options or {})}.items():
-        opts.SetOption(sid, key, val)
-    res = solver.Solve(prog, np.asarray(x0, float), opts)
-    wall = time.perf_counter() - t0
-    x = np.asarray(res.GetSolution(xvar), float)
-    details = res.get_solver_details()
-    its = _read_int(out_file, r"Number of Iterations\.+:\s+(\d+)")
-    os.unlink(out_file)
-    nlp.report(x, "final")
-    return SolveResult(x, bool(res.is_success()), f"IPOPT status {details.status} ({res.get_solution_result()})", its,
-                       wall, nlp.n_fun, nlp.cache.n_jac, nlp.fun_time, nlp.cache.jac_time, nlp.history)
+    opts = {"tol": tolerance, "constr_viol_tol": tolerance, "acceptable_tol": 10 * tolerance,
+            "max_iter": int(max_iterations), "hessian_approximation": "limited-memory",
+            "print_level": 0, "file_print_level": 3, **(options or {})}
+    nlp, res, x, wall, text = _solve_drake(problem, x0, IpoptSolver(), opts, "output_file", progress_every)
+    its = _last_int(text, r"Number of Iterations\.+:\s+(\d+)")
+    return SolveResult(x, bool(res.is_success()), f"IPOPT status {res.get_solver_details().status} ({res.get_solution_result()})",
+                       its, wall, nlp.n_fun, nlp.cache.n_jac, nlp.fun_time, nlp.cache.jac_time, nlp.history)
 
 
 def _casadi_function(name: str, fn: Callable, n: int, m: int, mask: np.ndarray):
