@@ -105,6 +105,7 @@ class OfflineConf:
     band_schedule: list[float] = field(default_factory=lambda: [3e-3, 1e-3])  # looser bands solved first [m]
     zmp_margin_m: float = 0.02  # epsilon_b of Eq. 14 [m]
     collision_margin_m: float = 0.03  # epsilon_c of Eq. 13 [m]
+    soles: bool = True  # Eq. 11 (off: a plan with the feet constraint removed, e.g. to show the validator says no)
     zmp: bool = True
     collision: bool = True
     torque_limit_fraction: Optional[float] = None  # beyond the paper: |tau_j| <= fraction * peak torque (null: off)

@@ -13,6 +13,7 @@ sole_band_rad: 2.0e-4
 band_schedule: [3.0e-3, 1.0e-3]
 zmp_margin_m: 0.02
 collision_margin_m: 0.03
+soles: true               # Eq. 11 (false: the feet constraint removed)
 zmp: true
 collision: true
 # beyond the paper (conf/offline/extended.yaml switches them on)

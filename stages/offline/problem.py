@@ -43,6 +43,9 @@ from swingopt.stages.offline.bspline import UniformBSpline
 
 DT = torch.float64
 
+ROOT_SPEED_WITHOUT_SOLES = (0.5, 1.0)
+"""Bounds on the root's control-point velocities [m/s, rad/s] when Eq. 11 is switched off (``use_soles=False``)."""
+
 
 @dataclass(frozen=True)
 class ProblemSettings:
@@ -59,7 +62,7 @@ class ProblemSettings:
         zmp_margin: epsilon_b [m].
         collision_margin: epsilon_c [m].
         hit_time_bounds: allowed range of t_h [s].
-        use_zmp, use_collision: switch families on or off.
+        use_zmp, use_collision, use_soles: switch families on or off (soles: Eq. 11).
     """
 
     n_ctrl: int = 14
@@ -74,6 +77,7 @@ class ProblemSettings:
     hit_time_bounds: tuple[float, float] = (0.6, 2.0)
     use_zmp: bool = True
     use_collision: bool = True
+    use_soles: bool = True
 
 
 @dataclass
@@ -216,6 +220,18 @@ class SwingProblem:
                     offs += [ppart[i] - bounds[0], bounds[1] - ppart[i]]
                     fams += [fam, fam]
                     labels += [f"{name}[{i}] lower", f"{name}[{i}] upper"]
+        if not self.s.use_soles:
+            # without Eq. 11 nothing ties the (unactuated) root to the ground: bound its velocity instead
+            for k in range(6):
+                v = ROOT_SPEED_WITHOUT_SOLES[0 if k < 3 else 1]
+                mat = d1 @ null
+                for i in range(mat.shape[0]):
+                    row = np.zeros(self.n_x)
+                    row[k : self.nz : K] = mat[i]
+                    rows += [row, -row]
+                    offs += [(d1 @ part[:, k])[i] + v, v - (d1 @ part[:, k])[i]]
+                    fams += ["joint_velocity", "joint_velocity"]
+                    labels += [f"{km.dof_names[k]}[{i}] lower", f"{km.dof_names[k]}[{i}] upper"]
         return np.array(rows), np.array(offs), fams, labels
 
     def linear(self, x) -> list[FamilyEval]:
@@ -334,7 +350,7 @@ class SwingProblem:
     def inequalities(self, x) -> list[FamilyEval]:
         """Every inequality family at x."""
         z, _ = self.unpack(x)
-        fams = self.linear(x) + [self.sole(z)]
+        fams = self.linear(x) + ([self.sole(z)] if self.s.use_soles else [])
         if self.s.use_zmp and self.zmp_fn is not None:
             fams.append(self.zmp(z))
         if self.s.use_collision and self.capsule_fn is not None:
@@ -381,9 +397,10 @@ class SwingProblem:
         out = [lin[[i for i, f in enumerate(fams) if f == name]] for name in ("joint_position", "joint_velocity")]
         with torch.no_grad():
             q, qd, qdd = self.grid_state(z)
-            r = self._sole_residual(q, qd, qdd)
-            band = torch.tensor(([self.s.sole_band_m] * 3 + [self.s.sole_band_rad] * 3) * 2, dtype=DT)
-            out.append(torch.cat([band - r, band + r], 1).reshape(-1).numpy())
+            if self.s.use_soles:
+                r = self._sole_residual(q, qd, qdd)
+                band = torch.tensor(([self.s.sole_band_m] * 3 + [self.s.sole_band_rad] * 3) * 2, dtype=DT)
+                out.append(torch.cat([band - r, band + r], 1).reshape(-1).numpy())
             if self.s.use_zmp and self.zmp_fn is not None:
                 p = self.zmp_fn(q, qd, qdd)
                 out.append((p @ self.edge_normals.T - self.edge_offsets - self.s.zmp_margin).reshape(-1).numpy())

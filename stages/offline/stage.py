@@ -44,7 +44,7 @@ def problem_settings(off: OfflineConf, band: float | None = None) -> ProblemSett
     return ProblemSettings(
         n_ctrl=off.n_ctrl, degree=off.degree, duration=off.duration_s, weight=off.weight, grid_rate_hz=off.grid_rate_hz,
         sole_band_m=b, sole_band_rad=b * ratio, zmp_margin=off.zmp_margin_m, collision_margin=off.collision_margin_m,
-        hit_time_bounds=tuple(off.hit_time_bounds_s), use_zmp=off.zmp, use_collision=off.collision,
+        hit_time_bounds=tuple(off.hit_time_bounds_s), use_zmp=off.zmp, use_collision=off.collision, use_soles=off.soles,
     )
 
 
@@ -140,12 +140,17 @@ def solve_offline(prob: SwingProblem, off: OfflineConf, log, zmp_fn=None, capsul
     from swingopt.stages.offline.backends import BACKENDS
 
     solve = BACKENDS[off.solver]
-    x = prob.restore_soles(prob.warm_start(off.hit_time_init_s))
+    x = prob.warm_start(off.hit_time_init_s)
+    if off.soles:
+        x = prob.restore_soles(x)
     results = []
-    bands = [b for b in off.band_schedule if b > off.sole_band_m] + [off.sole_band_m]
+    bands = [b for b in off.band_schedule if b > off.sole_band_m] + [off.sole_band_m] if off.soles else [off.sole_band_m]
     for k, band in enumerate(bands, 1):
         prob.s = problem_settings(off, band)
-        log.info("offline: band %d/%d: soles within %.1e m / %.1e rad (%s)", k, len(bands), band, prob.s.sole_band_rad, off.solver)
+        if off.soles:
+            log.info("offline: band %d/%d: soles within %.1e m / %.1e rad (%s)", k, len(bands), band, prob.s.sole_band_rad, off.solver)
+        else:
+            log.warning("offline: the sole constraint (Eq. 11) is OFF (offline.soles=false): the feet may move (%s)", off.solver)
         res = solve(prob, x, max_iterations=off.max_iterations, tolerance=off.tolerance, progress_every=10)
         log.info("offline: band %d/%d: %s, %d evaluations, %.1f s", k, len(bands), res.status, res.n_jac, res.wall_time_s)
         results.append(res)
@@ -197,7 +202,7 @@ class OfflineStage(Stage):
         zmp_fn = (lambda q, qd, qdd: zmp(tree, q, qd, qdd)) if off.zmp else None
         x, results = solve_offline(prob, off, ctx.log, zmp_fn=zmp_fn, capsule_fn=pairs)
         margins = verify(prob, x, off.verify_rate_hz, zmp_fn=zmp_fn, capsule_fn=pairs if off.collision else None,
-                         max_sole_drift_m=off.max_sole_drift_m, max_sole_drift_rad=off.max_sole_drift_rad)
+                         max_sole_drift_m=off.max_sole_drift_m, max_sole_drift_rad=off.max_sole_drift_rad, soles_hard=off.soles)
         ctx.log.info("offline: verification on a %.0f Hz grid\n%s", off.verify_rate_hz, margin_table(margins))
         failed = [m for m in margins if m.hard and not m.ok]
         if failed:

@@ -101,7 +101,7 @@ def violation_times(problem, x, rate_hz: float = 1000.0, zmp_fn=None, capsule_fn
     worst = np.zeros(len(t))  # most negative margin per time
     with torch.no_grad():
         poses = problem.km.link_poses(s.q, [sp.frame for sp in problem.soles.values()])
-        for sp in problem.soles.values():
+        for sp in problem.soles.values() if problem.s.use_soles else ():
             tr = poses[sp.frame]
             dp = (tr[:, :3, 3] - torch.as_tensor(sp.position, dtype=DT)).abs().max(1).values.numpy()
             dr = rotation_log(tr[:, :3, :3] @ torch.as_tensor(sp.rotation, dtype=DT).T).abs().max(1).values.numpy()
@@ -120,10 +120,11 @@ def violation_times(problem, x, rate_hz: float = 1000.0, zmp_fn=None, capsule_fn
 
 
 def verify(problem, x, rate_hz: float = 1000.0, zmp_fn=None, capsule_fn=None, max_sole_drift_m: float = SOLE_DRIFT_M,
-           max_sole_drift_rad: float = SOLE_DRIFT_RAD) -> list[FamilyMargin]:
+           max_sole_drift_rad: float = SOLE_DRIFT_RAD, soles_hard: bool = True) -> list[FamilyMargin]:
     """Check every constraint family of ``problem`` at ``x`` on a grid of ``rate_hz``.
 
-    Sole drift margins are ``max_sole_drift_* - drift`` (the issue's 0.5 mm and 1e-3 rad by default).
+    Sole drift margins are ``max_sole_drift_* - drift`` (the issue's 0.5 mm and 1e-3 rad by default);
+    with ``soles_hard=False`` (Eq. 11 switched off) they are reported but do not fail the stage.
     """
     s = dense_samples(problem, x, rate_hz)
     km = problem.km
@@ -147,8 +148,8 @@ def verify(problem, x, rate_hz: float = 1000.0, zmp_fn=None, capsule_fn=None, ma
             drift_p.append((tr[:, :3, 3] - torch.as_tensor(sp.position, dtype=DT)).norm(dim=1).numpy())
             drift_r.append(rotation_log(tr[:, :3, :3] @ torch.as_tensor(sp.rotation, dtype=DT).T).norm(dim=1).numpy())
             sides.append(side)
-        out.append(_margin("sole_position", f"{max_sole_drift_m:g} m minus sole position drift", max_sole_drift_m - np.stack(drift_p, 1), "m", 0.0, sides, t))
-        out.append(_margin("sole_rotation", f"{max_sole_drift_rad:g} rad minus sole rotation drift", max_sole_drift_rad - np.stack(drift_r, 1), "rad", 0.0, sides, t))
+        out.append(_margin("sole_position", f"{max_sole_drift_m:g} m minus sole position drift", max_sole_drift_m - np.stack(drift_p, 1), "m", 0.0, sides, t, soles_hard))
+        out.append(_margin("sole_rotation", f"{max_sole_drift_rad:g} rad minus sole rotation drift", max_sole_drift_rad - np.stack(drift_r, 1), "rad", 0.0, sides, t, soles_hard))
         if zmp_fn is not None:
             zmp = zmp_fn(s.q, s.qd, s.qdd).numpy()
             hull = problem.polygon.hull
