@@ -52,6 +52,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
 def _app(cfg: DictConfig) -> None:
     hc = HydraConfig.get()
     run_dir = Path(hc.runtime.output_dir)
+    (run_dir / "error.txt").unlink(missing_ok=True)  # a stale error of an earlier run in this dir
     try:
         summary = run(cfg, run_dir)
     except SwingoptError as exc:
