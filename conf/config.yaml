@@ -4,11 +4,12 @@ defaults:
   - robot: jaxon
   - keypose: table1
   - offline: paper
+  - validate: default
   - _self_
   - experiment: null
 
 # Stages to run; the stages they need are added automatically.
-# Implemented: model, keypose, offline (offline takes minutes: run it with stages=[offline]).
+# Implemented: model, keypose, offline (offline takes minutes: run it with stages=[offline]), validate (PyBullet).
 stages: [model, keypose]
 # Recompute stages even when their artefact in the run dir is up to date.
 force: false

@@ -122,6 +122,98 @@ class OfflineConf:
     render: bool = True
 
 
+def _default_gains() -> dict[str, dict[str, float]]:
+    return {"legs": {"kp": 1500.0, "kd": 10.0}, "ankles": {"kp": 500.0, "kd": 3.0}, "torso": {"kp": 2000.0, "kd": 15.0},
+            "arms": {"frequency_hz": 10.0, "damping_ratio": 1.0}, "head": {"frequency_hz": 5.0, "damping_ratio": 1.0}}
+
+
+@dataclass
+class StabiliserConf:
+    """ZMP stabiliser (``validate.stabiliser``; Kajita et al. 2010 in spirit, see stages/validate/stabiliser.py)."""
+
+    enabled: bool = True
+    k_com: float = 1.0  # COM error -> ZMP target [1]
+    k_com_velocity: float = 0.1  # COM velocity error -> ZMP target [s]
+    ankle_damping: float = 100.0  # D of the ankle damping control [N m s/rad]
+    ankle_recovery_s: float = 0.5  # T of the ankle damping control [s]
+    max_ankle_offset_rad: float = 0.1
+    k_hip: float = 2.0  # COM error -> hip offset rate [1/s]
+    hip_recovery_s: float = 1.0  # [s]
+    max_hip_offset_m: float = 0.03
+    k_posture: float = 0.5  # root roll/pitch error -> hip rotation [1]
+    zmp_limit_margin_m: float = 0.01  # ZMP target kept this far inside the support polygon [m]
+
+
+@dataclass
+class ValidateLimitsConf:
+    """Failure thresholds of the validator (``validate.limits``); see stages/validate/measure.py."""
+
+    fall_height_drop_m: float = 0.15
+    fall_tilt_deg: float = 30.0
+    max_slip_m: float = 0.05
+    max_slip_yaw_deg: float = 10.0
+    zmp_tolerance_m: float = 0.005
+    max_saturation_s: float = 0.05
+    velocity_tolerance: float = 0.10
+    max_racket_error_m: float = 0.05
+    max_speed_error: float = 0.05
+    lift_threshold_m: float = 0.002
+
+
+@dataclass
+class BallConf:
+    """Tennis ball of the ``ball`` variant (``validate.ball``; stages/validate/ball.py)."""
+
+    mass_kg: float = 0.057
+    radius_m: float = 0.033
+    restitution: float = 0.75
+    speed_m_s: float = 10.0  # incoming speed at t_h [m/s]
+    lead_time_s: float = 0.15  # launched this long before t_h [s]
+
+
+@dataclass
+class RobustnessConf:
+    """Perturbed re-runs (``validate.robustness``): one run per value, the rest nominal."""
+
+    enabled: bool = False
+    mass_scales: list[float] = field(default_factory=lambda: [0.9, 1.1])  # every link mass and inertia x factor
+    friction_mus: list[float] = field(default_factory=lambda: [0.5, 0.6, 0.7, 0.9, 1.0])
+    delays_s: list[float] = field(default_factory=lambda: [0.005, 0.01])  # actuation delay [s]
+    push_forces_n: list[float] = field(default_factory=lambda: [50.0, 100.0])  # lateral (+y) push on the root at t_h [N]
+    push_duration_s: float = 0.1
+
+
+@dataclass
+class ValidateConf:
+    """PyBullet validation (``validate``; stages/validate/). Presets: conf/validate/*.yaml."""
+
+    preset: str = "default"
+    friction_mu: float = 0.8
+    time_step_s: float = 0.001
+    solver_iterations: int = 50
+    time_scale: float = 1.0  # > 1 runs the plan faster (1.3 = 30 % faster)
+    settle_s: float = 0.3
+    hold_s: float = 0.5
+    feedforward: bool = True
+    gains: dict[str, dict[str, float]] = field(default_factory=_default_gains)
+    stabiliser: StabiliserConf = field(default_factory=StabiliserConf)
+    limits: ValidateLimitsConf = field(default_factory=ValidateLimitsConf)
+    variants: list[str] = field(default_factory=lambda: ["stabiliser_off", "ball"])
+    ball: BallConf = field(default_factory=BallConf)
+    robustness: RobustnessConf = field(default_factory=RobustnessConf)
+    collision_scope: str = "all"  # all: every candidate pair (stages/validate/run.py); plan: robot.yaml collision_pairs only
+    stop_on_failure: bool = True
+    sample_rate_hz: float = 500.0  # rate of /validate/samples
+    progress_every_s: float = 0.5
+    render: bool = True  # snapshot strip
+    video: bool = False  # animated GIF of the run (TinyRenderer, slow)
+    video_fps: float = 10.0
+
+
+VALIDATE_VARIANTS = ("stabiliser_off", "ball")
+"""Extra runs of the validate stage beside the nominal one."""
+
+
 @dataclass
 class ReportConf:
     """HTML report (``report``)."""
@@ -157,6 +249,7 @@ class SwingoptConf:
     robot: RobotConf = field(default_factory=RobotConf)
     keypose: KeyposeConf = field(default_factory=KeyposeConf)
     offline: OfflineConf = field(default_factory=OfflineConf)
+    validate: ValidateConf = field(default_factory=ValidateConf)
     report: ReportConf = field(default_factory=ReportConf)
 
 
@@ -234,9 +327,81 @@ def validate(cfg: DictConfig | SwingoptConf) -> SwingoptConf:
 
     if off.solver not in backend_names():
         raise ConfigError("offline.solver", off.solver, backend_names())
+    validate_validate(conf.validate)
     for s in conf.stages:
         if s not in PIPELINE_STAGES:
             raise ConfigError("stages", s, list(PIPELINE_STAGES))
     if not conf.report.filename.endswith(".html") or "/" in conf.report.filename:
         raise ConfigError("report.filename", conf.report.filename, "a file name ending in .html (no folder)")
     return conf
+
+
+def _non_negative(key: str, value: Any) -> None:
+    if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value) or value < 0:
+        raise ConfigError(key, value, "a finite number >= 0")
+
+
+def validate_validate(v: ValidateConf) -> None:
+    """Check the ``validate`` section.
+
+    Raises:
+        ConfigError: naming the first invalid key.
+    """
+    if not 0 < v.friction_mu <= 2:
+        raise ConfigError("validate.friction_mu", v.friction_mu, "0 < mu <= 2")
+    if not 1e-4 <= v.time_step_s <= 5e-3:
+        raise ConfigError("validate.time_step_s", v.time_step_s, "1e-4 <= step <= 5e-3 [s] (the stage runs at 1 kHz by default)")
+    if v.solver_iterations < 1:
+        raise ConfigError("validate.solver_iterations", v.solver_iterations, "an integer >= 1")
+    if not 0.2 <= v.time_scale <= 5:
+        raise ConfigError("validate.time_scale", v.time_scale, "0.2 <= s <= 5 (1.3 = 30 % faster)")
+    for key in ("settle_s", "hold_s"):
+        _non_negative(f"validate.{key}", getattr(v, key))
+    from swingopt.stages.validate.tracking import GAIN_GROUPS
+
+    for group in GAIN_GROUPS:
+        if group not in v.gains:
+            raise ConfigError(f"validate.gains.{group}", None, "{kp, kd} or {frequency_hz, damping_ratio}", f"groups needed: {', '.join(GAIN_GROUPS)}")
+    for group, g in v.gains.items():
+        if group not in GAIN_GROUPS:
+            raise ConfigError(f"validate.gains.{group}", dict(g), list(GAIN_GROUPS))
+        keys = set(g)
+        if keys not in ({"kp", "kd"}, {"frequency_hz", "damping_ratio"}):
+            raise ConfigError(f"validate.gains.{group}", dict(g), "{kp, kd} [N m/rad, N m s/rad] or {frequency_hz, damping_ratio}")
+        for k, x in g.items():
+            _non_negative(f"validate.gains.{group}.{k}", x)
+    st = v.stabiliser
+    for key in ("k_com", "k_com_velocity", "k_hip", "k_posture", "zmp_limit_margin_m"):
+        _non_negative(f"validate.stabiliser.{key}", getattr(st, key))
+    for key in ("ankle_damping", "ankle_recovery_s", "hip_recovery_s", "max_ankle_offset_rad", "max_hip_offset_m"):
+        _positive(f"validate.stabiliser.{key}", getattr(st, key))
+    for key, value in vars(v.limits).items():
+        _positive(f"validate.limits.{key}", value)
+    if v.collision_scope not in ("all", "plan"):
+        raise ConfigError("validate.collision_scope", v.collision_scope, ["all", "plan"])
+    for name in v.variants:
+        if name not in VALIDATE_VARIANTS:
+            raise ConfigError("validate.variants", name, list(VALIDATE_VARIANTS))
+    for key, value in vars(v.ball).items():
+        _positive(f"validate.ball.{key}", value)
+    if v.ball.restitution > 1:
+        raise ConfigError("validate.ball.restitution", v.ball.restitution, "0 < e <= 1")
+    r = v.robustness
+    for x in r.mass_scales:
+        if not 0.5 <= x <= 1.5:
+            raise ConfigError("validate.robustness.mass_scales", list(r.mass_scales), "factors in [0.5, 1.5]")
+    for x in r.friction_mus:
+        if not 0 < x <= 2:
+            raise ConfigError("validate.robustness.friction_mus", list(r.friction_mus), "0 < mu <= 2")
+    for x in r.delays_s:
+        if not 0 <= x <= 0.1:
+            raise ConfigError("validate.robustness.delays_s", list(r.delays_s), "delays in [0, 0.1] s")
+    for x in r.push_forces_n:
+        if not math.isfinite(x) or abs(x) > 2000:
+            raise ConfigError("validate.robustness.push_forces_n", list(r.push_forces_n), "finite forces |F| <= 2000 N")
+    _positive("validate.robustness.push_duration_s", r.push_duration_s)
+    for key in ("sample_rate_hz", "video_fps"):
+        _positive(f"validate.{key}", getattr(v, key))
+    if v.sample_rate_hz > 1 / v.time_step_s:
+        raise ConfigError("validate.sample_rate_hz", v.sample_rate_hz, f"<= the control rate {1 / v.time_step_s:.0f} Hz")
+    _non_negative("validate.progress_every_s", v.progress_every_s)

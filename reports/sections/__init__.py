@@ -40,7 +40,8 @@ Renderer = Callable[["Artefact"], Section]
 SECTION_RENDERERS: dict[str, Renderer] = {}
 """Stage name to section renderer."""
 
-RENDERER_MODULES: tuple[str, ...] = ("swingopt.reports.sections.model", "swingopt.reports.sections.keypose", "swingopt.reports.sections.offline")
+RENDERER_MODULES: tuple[str, ...] = ("swingopt.reports.sections.model", "swingopt.reports.sections.keypose", "swingopt.reports.sections.offline",
+                                   "swingopt.reports.sections.validate")
 """Modules that register renderers when imported (later stages append theirs)."""
 
 

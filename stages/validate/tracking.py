@@ -1,0 +1,114 @@
+"""Joint tracking: feed-forward inverse-dynamics torques of the plan plus joint PD with real gains.
+
+    tau = tau_ff(t) + K_p (q_ref(t) + dq_stab - q) + K_d (qd_ref(t) - qd)
+
+tau_ff comes from :mod:`.reference` (backward Newton-Euler with the planned contact
+split between the soles); dq_stab are the stabiliser's offsets of the leg references.
+K_p and K_d [N m/rad, N m s/rad] are block-diagonal, one block per joint group
+(``validate.gains.<group>``), given in one of two ways:
+
+* ``{kp, kd}``: a diagonal block (legs, ankles, torso): these joints carry the body through
+  the soles or sit between the pelvis and the upper body, so their effective inertia
+  depends on the contact and on the legs holding the pelvis, and plain gains are the
+  honest choice; the ankle gains are lower, because a lifted foot has only
+  0.01 kg m^2 about the ankle (K_d dt / I must stay well below 2 at 1 kHz);
+* ``{frequency_hz, damping_ratio}``: a mass-matrix block (arms, head),
+  ``K_p = M_gg Omega^2``, ``K_d = 2 zeta M_gg Omega`` with M_gg the group's block of the
+  joint mass matrix at the measured posture (PyBullet ``calculateMassMatrix``, every
+  step, about 35 us). A diagonal PD sized on the diagonal of M was tried first and
+  diverged within 0.3 s: in the initial pose the left shoulder joints 1 and 3 have
+  nearly parallel axes, so their inertia with the other arm joints free is about 100
+  times smaller than the diagonal entry.
+
+The torque is clipped at the peak torque by the simulation, which counts the clipped
+steps (a measured figure, not a silent clamp).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+GAIN_GROUPS = ("legs", "ankles", "torso", "arms", "head")
+"""Gain groups of ``validate.gains``."""
+
+_GROUP_OF = {"left_leg": "legs", "right_leg": "legs", "torso": "torso", "right_arm": "arms", "left_arm": "arms", "head": "head"}
+ANKLE_JOINTS = (4, 5)
+"""Positions of the ankle joints (pitch, roll) in a robot.yaml leg group."""
+
+
+@dataclass(frozen=True)
+class JointGains:
+    """PD gains, model joint order.
+
+    Attributes:
+        kp_diag, kd_diag: (n_joints,) diagonal gains [N m/rad], [N m s/rad] (0 for mass-matrix joints).
+        blocks: (indices (k,), omega [rad/s], zeta) of each mass-matrix group.
+    """
+
+    kp_diag: np.ndarray
+    kd_diag: np.ndarray
+    blocks: tuple[tuple[np.ndarray, float, float], ...]
+
+    def matrices(self, mass: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """K_p, K_d (n_joints, n_joints) for the joint mass matrix ``mass`` [kg m^2]."""
+        kp, kd = np.diag(self.kp_diag), np.diag(self.kd_diag)
+        for idx, omega, zeta in self.blocks:
+            block = mass[np.ix_(idx, idx)]
+            kp[np.ix_(idx, idx)] = block * omega**2
+            kd[np.ix_(idx, idx)] = block * (2 * zeta * omega)
+        return kp, kd
+
+
+def joint_gains(joint_names: Sequence[str], robot_groups: Mapping[str, Sequence[str]],
+                gains: Mapping[str, Mapping[str, float]]) -> JointGains:
+    """The gains of ``validate.gains``.
+
+    Args:
+        joint_names: the model's joints in ``q[6:]`` order.
+        robot_groups: robot.yaml groups (``left_leg``, ``torso`` ...: joint names).
+        gains: ``{group: {"kp", "kd"} or {"frequency_hz", "damping_ratio"}}`` for every group of :data:`GAIN_GROUPS`.
+
+    Raises:
+        ValueError: a joint belongs to no group.
+    """
+    group_of = {}
+    for robot_group, joints in robot_groups.items():
+        if robot_group in _GROUP_OF:
+            for i, j in enumerate(joints):
+                leg = _GROUP_OF[robot_group] == "legs"
+                group_of[j] = "ankles" if leg and i in ANKLE_JOINTS else _GROUP_OF[robot_group]
+    missing = [j for j in joint_names if j not in group_of]
+    if missing:
+        raise ValueError(f"joints {missing} are in none of the robot groups {sorted(_GROUP_OF)}")
+    n = len(joint_names)
+    kp, kd, blocks = np.zeros(n), np.zeros(n), []
+    for group in GAIN_GROUPS:
+        idx = np.array([i for i, j in enumerate(joint_names) if group_of[j] == group], dtype=int)
+        g = gains[group]
+        if "kp" in g:
+            kp[idx], kd[idx] = float(g["kp"]), float(g["kd"])
+        else:
+            blocks.append((idx, 2 * np.pi * float(g["frequency_hz"]), float(g["damping_ratio"])))
+    return JointGains(kp, kd, tuple(blocks))
+
+
+def tracking_torque(tau_ff: np.ndarray, q_ref: np.ndarray, qd_ref: np.ndarray, q: np.ndarray, qd: np.ndarray,
+                    gains: JointGains, mass_inverse: np.ndarray) -> np.ndarray:
+    """Desired joint torques (n_joints,) [N m] before the peak-torque limit.
+
+    Args:
+        tau_ff: (n_joints,) feed-forward torques [N m] (zeros to switch it off).
+        q_ref, qd_ref: (n_joints,) reference positions [rad] (stabiliser offsets included) and velocities [rad/s].
+        q, qd: (n_joints,) measured positions and velocities.
+        gains: the PD gains.
+        mass_inverse: (n_joints, n_joints) joint block of the inverse floating-base mass matrix at q
+            [1/(kg m^2)]; a group's inertia is the inverse of its block.
+    """
+    e, ed = q_ref - q, qd_ref - qd
+    tau = tau_ff + gains.kp_diag * e + gains.kd_diag * ed
+    for idx, omega, zeta in gains.blocks:
+        tau[idx] += np.linalg.solve(mass_inverse[np.ix_(idx, idx)], omega**2 * e[idx] + 2 * zeta * omega * ed[idx])
+    return tau
