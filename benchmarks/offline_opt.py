@@ -100,9 +100,10 @@ def main() -> None:
     speeds = prob.racket_normal_speed(p, ts).detach().numpy()
     v_hit = float(prob.racket_normal_speed(p, t_h.reshape(1))[0])
     bound = speed_bound(sm, prob.spline.evaluate(p, t_h.reshape(1).detach())[0].numpy(), [s.frame for s in soles.values()])
-    print(f"preset {args.preset}: solver {off.solver}, {prob.n_x} variables, grid {len(prob.grid)} times")
+    print(f"preset {args.preset}: solver {off.solver} (refinements: {off.refine_solver}), {prob.n_x} variables, "
+          f"grid {len(prob.grid)} times + {prob.grid_size() - len(prob.grid)} added by the exchange loop")
     print(f"wall time (solve incl. schedule and refinements): {wall:.1f} s")
-    print(f"runs: {len(results)}, evaluations: f {sum(r.n_fun for r in results)}, jac {sum(r.n_jac for r in results)}; "
+    print(f"runs: {len(results)}, iterations: {' + '.join(str(r.iterations) if r.iterations >= 0 else '?' for r in results)}, evaluations: f {sum(r.n_fun for r in results)}, jac {sum(r.n_jac for r in results)}; "
           f"time in f {sum(r.fun_time_s for r in results):.1f} s, in constraints+Jacobians {sum(r.jac_time_s for r in results):.1f} s")
     print(f"t_h = {float(t_h):.3f} s, speed at t_h = {v_hit:.2f} m/s, peak = {speeds.max():.2f} m/s at {float(ts[int(np.argmax(speeds))]):.3f} s"
           f" (paper: t_h 1.596 s, 14.6 m/s)")

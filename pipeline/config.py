@@ -102,7 +102,7 @@ class OfflineConf:
     grid_rate_hz: float = 20.0  # constraint grid of Eqs. 11, 13, 14 [Hz]
     sole_band_m: float = 1e-4  # Eq. 11 band half-width, position [m]
     sole_band_rad: float = 2e-4  # Eq. 11 band half-width, rotation [rad]
-    band_schedule: list[float] = field(default_factory=lambda: [3e-3, 1e-3])  # looser bands solved first [m]
+    band_schedule: list[float] = field(default_factory=list)  # looser bands solved first [m] (a homotopy; IPOPT needs none)
     zmp_margin_m: float = 0.02  # epsilon_b of Eq. 14 [m]
     collision_margin_m: float = 0.03  # epsilon_c of Eq. 13 [m]
     soles: bool = True  # Eq. 11 (off: a plan with the feet constraint removed, e.g. to show the validator says no)
@@ -111,9 +111,12 @@ class OfflineConf:
     torque_limit_fraction: Optional[float] = None  # beyond the paper: |tau_j| <= fraction * peak torque (null: off)
     friction_mu: Optional[float] = None  # beyond the paper: friction cone of each sole (null: off)
     yaw_moment: bool = False  # beyond the paper: |yaw moment of each sole| <= mu f_z rho (needs friction_mu)
-    solver: str = "snopt"  # slsqp | snopt | ipopt (docs/solver_choice.md)
-    max_iterations: int = 300  # per band of the schedule
-    refinements: int = 2  # exchange steps: add dense-grid violation times to the grid and re-solve
+    solver: str = "casadi_ipopt"  # main solve: slsqp | snopt | ipopt | casadi_ipopt (docs/solver_choice.md)
+    refine_solver: str = "snopt"  # the exchange re-solves, warm-started near the optimum (docs/solver_choice.md)
+    max_iterations: int = 300  # per solve
+    refinements: int = 3  # exchange steps: add dense-grid violation times to the families' grids and re-solve
+    refine_optimality_tolerance: Optional[float] = 1e-4  # of the exchange re-solves (feasibility stays ``tolerance``); null: ``tolerance``
+    refine_trigger: float = 0.5  # a family is refined where its dense-grid violation exceeds this fraction of its tolerance
     tolerance: float = 1e-6
     verify_rate_hz: float = 1000.0
     max_sole_drift_m: float = 5e-4  # verification: allowed sole position drift on the dense grid [m]
@@ -327,6 +330,12 @@ def validate(cfg: DictConfig | SwingoptConf) -> SwingoptConf:
 
     if off.solver not in backend_names():
         raise ConfigError("offline.solver", off.solver, backend_names())
+    if off.refine_solver not in backend_names():
+        raise ConfigError("offline.refine_solver", off.refine_solver, backend_names())
+    if off.refine_optimality_tolerance is not None and not 0 < off.refine_optimality_tolerance < 1:
+        raise ConfigError("offline.refine_optimality_tolerance", off.refine_optimality_tolerance, "null or 0 < tolerance < 1")
+    if not 0 < off.refine_trigger <= 1:
+        raise ConfigError("offline.refine_trigger", off.refine_trigger, "0 < fraction <= 1 (of each family's verification tolerance)")
     validate_validate(conf.validate)
     for s in conf.stages:
         if s not in PIPELINE_STAGES:

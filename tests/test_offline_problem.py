@@ -202,3 +202,36 @@ def test_extended_families_jacobians_match_finite_differences(swing_model, setup
         jac = prob.extra(prob.unpack(x)[0], fam).jac
         cols = [j * prob.K + k for k in (2, 4, names.index("RLEG_JOINT5"), names.index("RARM_JOINT1")) for j in rng.choice(prob.elim.n_free, 1)]
         _fd_check(lambda y: prob.extra(prob.unpack(y)[0], fam).values, jac, x, cols, h=1e-6, rtol=1e-4, atol=1e-4)
+
+
+def test_refining_one_family_adds_rows_only_to_it_with_exact_jacobians(swing_model, setup):
+    """The exchange step adds times to one family's grid: its rows grow, the others stay, FD still holds."""
+    _, _, _, keys, soles, x = setup
+    prob, tree, pairs = build_problem(swing_model, keys, soles, OfflineConf(grid_rate_hz=5.0))
+    z, _ = prob.unpack(x)
+    before = {f.name: len(f.values) for f in prob.inequalities(x)}
+    added = prob.refine_grid([0.33, 1.27, 1.27, 2.0], "zmp")  # 2.0 is on the 5 Hz grid already
+    assert added == 2
+    after = {f.name: len(f.values) for f in prob.inequalities(x)}
+    n_edges = len(prob.edge_normals)
+    assert after["zmp"] == before["zmp"] + 2 * n_edges
+    assert {k: v for k, v in after.items() if k != "zmp"} == {k: v for k, v in before.items() if k != "zmp"}
+    fam = prob.zmp(z)
+    assert set(np.round(fam.times, 6)) >= {0.33, 1.27}
+    assert len(prob.inequality_values(x)) == sum(after.values())
+    rng = np.random.default_rng(5)
+    names = prob.km.dof_names
+    cols = [j * prob.K + names.index(n) for n in ("RLEG_JOINT3", "RARM_JOINT2") for j in rng.choice(prob.elim.n_free, 2, replace=False)]
+    _fd_check(lambda y: prob.zmp(prob.unpack(y)[0]).values, fam.jac, x, cols, rtol=1e-4, atol=1e-6)
+    assert prob.grid_size() == len(prob.grid) + 2
+
+
+def test_violation_times_name_the_family_and_the_worst_times(setup):
+    """The raw warm start drifts the soles: the exchange step finds sole times, none outside [0, t_f]."""
+    prob, tree, pairs, *_ = setup
+    from swingopt.robots.dynamics import zmp
+    from swingopt.stages.offline.verify import violation_times
+
+    found = violation_times(prob, prob.warm_start(1.6), 200.0, zmp_fn=lambda q, qd, qdd: zmp(tree, q, qd, qdd), capsule_fn=pairs, max_new=5)
+    assert "sole" in found and 1 <= len(found["sole"]) <= 5
+    assert all(0.0 <= t <= prob.spline.duration for v in found.values() for t in v)

@@ -40,7 +40,8 @@ def test_offline_artefact_holds_spline_samples_margins_and_solver_log(small_run)
     assert {"joint_position", "joint_velocity", "hit_pose", "sole_position", "sole_rotation", "zmp", "collision"} <= names
     assert all(f["ok"] for f in margins["families"] if f["hard"])
     solver = art.first("/offline/solver")
-    assert solver["solver"] == "snopt" and solver["n_jac"] > 0 and solver["wall_time_s"] > 0
+    assert solver["solver"] == "casadi_ipopt" and solver["refine_solver"] == "snopt"
+    assert solver["n_jac"] > 0 and solver["wall_time_s"] > 0 and solver["iterations"] > 0
     summary = art.first("/offline/summary")
     assert 0.6 <= summary["hit_time_s"] <= 2.0
     assert 0 < summary["speed_at_hit_m_s"] <= summary["speed_bound_m_s"]

@@ -10,7 +10,7 @@ hit_time_bounds_s: [0.6, 2.0]
 grid_rate_hz: 20.0
 sole_band_m: 1.0e-4
 sole_band_rad: 2.0e-4
-band_schedule: [3.0e-3, 1.0e-3]
+band_schedule: []          # looser bands solved first (SNOPT needed [3e-3, 1e-3]; IPOPT goes straight to 1e-4)
 zmp_margin_m: 0.02
 collision_margin_m: 0.03
 soles: true               # Eq. 11 (false: the feet constraint removed)
@@ -20,10 +20,13 @@ collision: true
 torque_limit_fraction: null
 friction_mu: null
 yaw_moment: false
-solver: snopt             # chosen by measurement: docs/solver_choice.md
+solver: casadi_ipopt      # chosen by measurement: docs/solver_choice.md
+refine_solver: snopt      # the exchange re-solves (warm-started): docs/solver_choice.md
 max_iterations: 300
-refinements: 2
-tolerance: 1.0e-6          # SNOPT major feasibility / optimality tolerance
+refinements: 3
+refine_optimality_tolerance: 1.0e-4  # re-solves near the optimum: feasibility stays 1e-6
+refine_trigger: 0.5        # refine where a dense-grid violation exceeds half its tolerance
+tolerance: 1.0e-6          # IPOPT tol / constr_viol_tol; SNOPT major feasibility / optimality tolerance
 verify_rate_hz: 1000.0
 max_sole_drift_m: 5.0e-4
 max_sole_drift_rad: 1.0e-3

@@ -427,4 +427,14 @@ BACKENDS: dict[str, Callable[..., SolveResult]] = {
 }
 
 #: The backend chosen by measurement (docs/solver_choice.md, benchmarks/solver_choice.py).
-DEFAULT_BACKEND = "snopt"
+DEFAULT_BACKEND = "casadi_ipopt"
+
+_OPTIMALITY_OPTION = {"snopt": "Major optimality tolerance", "ipopt": "tol", "casadi_ipopt": "tol"}
+
+
+def optimality_options(backend: str, tolerance: float | None) -> dict:
+    """Keyword arguments that set ``backend``'s optimality tolerance alone (feasibility unchanged);
+    empty for ``tolerance=None`` or a backend without a separate one (SLSQP)."""
+    if tolerance is None or backend not in _OPTIMALITY_OPTION:
+        return {}
+    return {"options": {_OPTIMALITY_OPTION[backend]: float(tolerance)}}

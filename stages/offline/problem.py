@@ -140,16 +140,42 @@ class SwingProblem:
         self._linear = self._linear_constraints()
 
     def set_grid(self, times: torch.Tensor) -> None:
-        """Use ``times`` (T,) [s] as the grid of the per-sample families (Eqs. 11, 13, 14)."""
+        """Use ``times`` (T,) [s] as the grid of every per-sample family (Eqs. 11, 13, 14); drops refinements."""
         self.grid = torch.unique(torch.as_tensor(times, dtype=DT))  # sorted
         self.basis_n = [self.spline.basis(self.grid, o) @ self.elim.null for o in range(3)]  # (T, m-6) each
         self.basis_part = [self.spline.basis(self.grid, o) @ self.elim.particular for o in range(3)]  # (T, K)
+        self.refined: dict[str, torch.Tensor] = {}  # family -> times added by the exchange loop
+        self._family_grids: dict[str, tuple] = {}
 
-    def refine_grid(self, times) -> int:
-        """Add ``times`` [s] to the grid (the exchange step of a semi-infinite program); return how many were new."""
-        before = len(self.grid)
-        self.set_grid(torch.cat([self.grid, torch.as_tensor(np.asarray(times, float), dtype=DT)]))
-        return len(self.grid) - before
+    def refine_grid(self, times, family: str | None = None) -> int:
+        """Add ``times`` [s] to the grid of one family (or of all, ``family=None``): the exchange step of a
+        semi-infinite program. Returns how many times were new."""
+        new = torch.as_tensor(np.asarray(times, float), dtype=DT).reshape(-1)
+        if family is None:
+            before = len(self.grid)
+            refined = self.refined
+            self.set_grid(torch.cat([self.grid, new]))
+            self.refined = refined
+            return len(self.grid) - before
+        before = len(self.family_grid(family)[0])
+        self.refined[family] = torch.cat([self.refined.get(family, torch.zeros(0, dtype=DT)), new])
+        self._family_grids.pop(family, None)
+        return len(self.family_grid(family)[0]) - before
+
+    def family_grid(self, family: str | None) -> tuple[torch.Tensor, list[torch.Tensor], list[torch.Tensor]]:
+        """Times (T,) of one family's grid (the shared grid plus its refinements) and the basis
+        matrices on it: null-space part (T, m-6) and particular part (T, K) for orders 0..2."""
+        if family is None or family not in self.refined:
+            return self.grid, self.basis_n, self.basis_part
+        if family not in self._family_grids:
+            t = torch.unique(torch.cat([self.grid, self.refined[family]]))
+            self._family_grids[family] = (t, [self.spline.basis(t, o) @ self.elim.null for o in range(3)],
+                                          [self.spline.basis(t, o) @ self.elim.particular for o in range(3)])
+        return self._family_grids[family]
+
+    def grid_size(self) -> int:
+        """Number of distinct times over every family's grid."""
+        return len(torch.unique(torch.cat([self.grid, *self.refined.values()])))
 
     # ------------------------------------------------------------------ variables
     def unpack(self, x) -> tuple[torch.Tensor, torch.Tensor]:
@@ -244,13 +270,15 @@ class SwingProblem:
         return out
 
     # ------------------------------------------------------------------ per-sample families
-    def grid_state(self, z: torch.Tensor) -> list[torch.Tensor]:
-        """q, q', q'' on the grid, each (T, K)."""
-        return [self.basis_part[o] + self.basis_n[o] @ z for o in range(3)]
+    def grid_state(self, z: torch.Tensor, family: str | None = None) -> list[torch.Tensor]:
+        """q, q', q'' on the grid of ``family`` (None: the shared grid), each (T, K)."""
+        _, bn, bp = self.family_grid(family)
+        return [bp[o] + bn[o] @ z for o in range(3)]
 
-    def _per_sample(self, fn: Callable, z: torch.Tensor, orders: tuple[int, ...]) -> tuple[torch.Tensor, torch.Tensor]:
-        """Values (T, r) and Jacobian (T, r, n_x) of a per-sample function of (q, q', q'')."""
-        states = [s.detach().requires_grad_(o in orders) for o, s in enumerate(self.grid_state(z))]
+    def _per_sample(self, fn: Callable, z: torch.Tensor, orders: tuple[int, ...], family: str | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+        """Values (T, r) and Jacobian (T, r, n_x) of a per-sample function of (q, q', q'') on a family's grid."""
+        _, basis_n, _ = self.family_grid(family)
+        states = [s.detach().requires_grad_(o in orders) for o, s in enumerate(self.grid_state(z, family))]
         out = fn(*states)  # (T, r)
         t, r = out.shape
         jac = torch.zeros(t, r, self.elim.n_free, self.K, dtype=DT)
@@ -258,7 +286,7 @@ class SwingProblem:
         for j in range(r):
             grads = torch.autograd.grad(out[:, j].sum(), inputs, retain_graph=j < r - 1)
             for o, g in zip(orders, grads):
-                jac[:, j] += torch.einsum("tk,ti->tik", g, self.basis_n[o])
+                jac[:, j] += torch.einsum("tk,ti->tik", g, basis_n[o])
         full = torch.zeros(t, r, self.n_x, dtype=DT)
         full[:, :, : self.nz] = jac.reshape(t, r, -1)
         return out.detach(), full
@@ -273,7 +301,7 @@ class SwingProblem:
             res.append(rotation_log(t[:, :3, :3] @ torch.as_tensor(sp.rotation, dtype=DT).T))
         return torch.cat(res, 1)  # (T, 12)
 
-    def _sole_residual_and_jacobian(self, z: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def _sole_residual_and_jacobian(self, z: torch.Tensor, family: str | None = "sole") -> tuple[torch.Tensor, torch.Tensor]:
         """Sole residuals (T, 12) and their exact Jacobian (T, 12, n_x) in closed form.
 
         Position rows: d p / d q = J_v. Rotation rows: phi = log(R R_t^T) has
@@ -282,7 +310,8 @@ class SwingProblem:
         """
         from swingopt.robots.rotations import skew
 
-        q = self.grid_state(z)[0].detach()
+        _, basis_n, _ = self.family_grid(family)
+        q = self.grid_state(z, family)[0].detach()
         poses = self.km.link_poses(q, self.km.jacobian_frames([self.soles["left"].frame, self.soles["right"].frame]))
         vals, jq = [], []
         for side in ("left", "right"):
@@ -301,7 +330,7 @@ class SwingProblem:
         val = torch.cat(vals, 1)  # (T, 12)
         gq = torch.cat(jq, 1)  # (T, 12, K)
         full = torch.zeros(val.shape[0], 12, self.n_x, dtype=DT)
-        full[:, :, : self.nz] = torch.einsum("trk,ti->trik", gq, self.basis_n[0]).reshape(val.shape[0], 12, -1)
+        full[:, :, : self.nz] = torch.einsum("trk,ti->trik", gq, basis_n[0]).reshape(val.shape[0], 12, -1)
         return val, full
 
     def sole(self, z: torch.Tensor) -> FamilyEval:
@@ -312,39 +341,40 @@ class SwingProblem:
         band = torch.tensor(([self.s.sole_band_m] * 3 + [self.s.sole_band_rad] * 3) * 2, dtype=DT)
         values = torch.cat([band - val, band + val], 1)
         jacs = torch.cat([-jac, jac], 1)
-        t = self.grid.numpy()
+        t = self.family_grid("sole")[0].numpy()
         labels = [f"{a} upper" for a in axes] + [f"{a} lower" for a in axes]
         return FamilyEval("sole", values.reshape(-1).numpy(), jacs.reshape(-1, self.n_x).numpy(),
                           np.repeat(t, values.shape[1]), labels * len(t))
 
     def zmp(self, z: torch.Tensor) -> FamilyEval:
         """Eq. 14: inward distance of the ZMP to every support-polygon edge minus epsilon_b, >= 0."""
-        val, jac = self._per_sample(self.zmp_fn, z, (0, 1, 2))
+        val, jac = self._per_sample(self.zmp_fn, z, (0, 1, 2), "zmp")
         dist = val @ self.edge_normals.T - self.edge_offsets - self.s.zmp_margin  # (T, E)
         djac = torch.einsum("ek,tkx->tex", self.edge_normals, jac)
-        t = self.grid.numpy()
+        t = self.family_grid("zmp")[0].numpy()
         labels = [f"edge {e}" for e in range(dist.shape[1])]
         return FamilyEval("zmp", dist.reshape(-1).numpy(), djac.reshape(-1, self.n_x).numpy(), np.repeat(t, dist.shape[1]), labels * len(t))
 
     def collision(self, z: torch.Tensor) -> FamilyEval:
         """Eq. 13: pair distance minus epsilon_c, >= 0 (closed-form Jacobian when the distance function has one)."""
+        times, basis_n, _ = self.family_grid("collision")
         if hasattr(self.capsule_fn, "distances_and_jacobian"):
             with torch.no_grad():
-                val, gq = self.capsule_fn.distances_and_jacobian(self.grid_state(z)[0])
+                val, gq = self.capsule_fn.distances_and_jacobian(self.grid_state(z, "collision")[0])
             t_, r_ = val.shape
             jac = torch.zeros(t_, r_, self.n_x, dtype=DT)
-            jac[:, :, : self.nz] = torch.einsum("trk,ti->trik", gq, self.basis_n[0]).reshape(t_, r_, -1)
+            jac[:, :, : self.nz] = torch.einsum("trk,ti->trik", gq, basis_n[0]).reshape(t_, r_, -1)
         else:
-            val, jac = self._per_sample(lambda q, qd, qdd: self.capsule_fn(q), z, (0,))
+            val, jac = self._per_sample(lambda q, qd, qdd: self.capsule_fn(q), z, (0,), "collision")
         dist = val - self.s.collision_margin
-        t = self.grid.numpy()
+        t = times.numpy()
         return FamilyEval("collision", dist.reshape(-1).numpy(), jac.reshape(-1, self.n_x).numpy(), np.repeat(t, dist.shape[1]), self.pair_names * len(t))
 
     def extra(self, z: torch.Tensor, name: str) -> FamilyEval:
         """One of the families beyond the paper: margins (T, r) >= 0 at every grid time."""
         fn, labels = self.extra_families[name]
-        val, jac = self._per_sample(fn, z, (0, 1, 2))
-        t = self.grid.numpy()
+        val, jac = self._per_sample(fn, z, (0, 1, 2), name)
+        t = self.family_grid(name)[0].numpy()
         return FamilyEval(name, val.reshape(-1).numpy(), jac.reshape(-1, self.n_x).numpy(), np.repeat(t, val.shape[1]), list(labels) * len(t))
 
     def inequalities(self, x) -> list[FamilyEval]:
@@ -362,7 +392,7 @@ class SwingProblem:
         """Raw sole residuals (T * 12,) and their Jacobian (T * 12, n_x) at x (for restoration)."""
         z, _ = self.unpack(x)
         with torch.no_grad():
-            val, jac = self._sole_residual_and_jacobian(z)
+            val, jac = self._sole_residual_and_jacobian(z, None)
         return val.reshape(-1).numpy(), jac.reshape(-1, self.n_x).numpy()
 
     def leg_columns(self) -> np.ndarray:
@@ -396,18 +426,17 @@ class SwingProblem:
         lin = a @ np.asarray(x, float) + b
         out = [lin[[i for i, f in enumerate(fams) if f == name]] for name in ("joint_position", "joint_velocity")]
         with torch.no_grad():
-            q, qd, qdd = self.grid_state(z)
             if self.s.use_soles:
-                r = self._sole_residual(q, qd, qdd)
+                r = self._sole_residual(*self.grid_state(z, "sole"))
                 band = torch.tensor(([self.s.sole_band_m] * 3 + [self.s.sole_band_rad] * 3) * 2, dtype=DT)
                 out.append(torch.cat([band - r, band + r], 1).reshape(-1).numpy())
             if self.s.use_zmp and self.zmp_fn is not None:
-                p = self.zmp_fn(q, qd, qdd)
+                p = self.zmp_fn(*self.grid_state(z, "zmp"))
                 out.append((p @ self.edge_normals.T - self.edge_offsets - self.s.zmp_margin).reshape(-1).numpy())
             if self.s.use_collision and self.capsule_fn is not None:
-                out.append((self.capsule_fn(q) - self.s.collision_margin).reshape(-1).numpy())
+                out.append((self.capsule_fn(self.grid_state(z, "collision")[0]) - self.s.collision_margin).reshape(-1).numpy())
             for name, (fn, _) in self.extra_families.items():
-                out.append(fn(q, qd, qdd).reshape(-1).numpy())
+                out.append(fn(*self.grid_state(z, name)).reshape(-1).numpy())
         return np.concatenate(out)
 
     def objective_value(self, x) -> float:

@@ -137,9 +137,10 @@ def solve_offline(prob: SwingProblem, off: OfflineConf, log, zmp_fn=None, capsul
     """Warm start, restore the soles, solve each band of the schedule ending at the configured band, then
     refine: add the times where the dense grid shows a violation to the optimisation grid and re-solve
     (at most ``off.refinements`` times)."""
-    from swingopt.stages.offline.backends import BACKENDS
+    from swingopt.stages.offline.backends import BACKENDS, optimality_options
 
-    solve = BACKENDS[off.solver]
+    solve, refine = BACKENDS[off.solver], BACKENDS[off.refine_solver]
+    refine_opts = optimality_options(off.refine_solver, off.refine_optimality_tolerance)
     x = prob.warm_start(off.hit_time_init_s)
     if off.soles:
         x = prob.restore_soles(x)
@@ -152,17 +153,19 @@ def solve_offline(prob: SwingProblem, off: OfflineConf, log, zmp_fn=None, capsul
         else:
             log.warning("offline: the sole constraint (Eq. 11) is OFF (offline.soles=false): the feet may move (%s)", off.solver)
         res = solve(prob, x, max_iterations=off.max_iterations, tolerance=off.tolerance, progress_every=10)
-        log.info("offline: band %d/%d: %s, %d evaluations, %.1f s", k, len(bands), res.status, res.n_jac, res.wall_time_s)
+        log.info("offline: band %d/%d: %s, %d iterations, %d evaluations, %.1f s", k, len(bands), res.status, res.iterations, res.n_jac, res.wall_time_s)
         results.append(res)
         x = res.x
     for r in range(off.refinements):
-        times = violation_times(prob, x, off.verify_rate_hz, zmp_fn=zmp_fn if off.zmp else None, capsule_fn=capsule_fn if off.collision else None)
-        if len(times) == 0:
+        found = violation_times(prob, x, off.verify_rate_hz, zmp_fn=zmp_fn if off.zmp else None, capsule_fn=capsule_fn if off.collision else None,
+                                max_sole_drift_m=off.max_sole_drift_m, max_sole_drift_rad=off.max_sole_drift_rad, trigger=off.refine_trigger)
+        if not found:
             break
-        added = prob.refine_grid(times)
-        log.info("offline: refinement %d: %d grid times added where the %.0f Hz check found violations (grid now %d)",
-                 r + 1, added, off.verify_rate_hz, len(prob.grid))
-        res = solve(prob, x, max_iterations=off.max_iterations, tolerance=off.tolerance, progress_every=10)
+        added = {fam: prob.refine_grid(times, fam) for fam, times in found.items()}
+        log.info("offline: refinement %d: the %.0f Hz check found violations; grid times added per family: %s (%d distinct times now)",
+                 r + 1, off.verify_rate_hz, ", ".join(f"{k} +{v}" for k, v in added.items()), prob.grid_size())
+        res = refine(prob, x, max_iterations=off.max_iterations, tolerance=off.tolerance, progress_every=10, **refine_opts)
+        log.info("offline: refinement %d: %s, %d iterations, %d evaluations, %.1f s (%s)", r + 1, res.status, res.iterations, res.n_jac, res.wall_time_s, off.refine_solver)
         results.append(res)
         x = res.x
     return x, results
@@ -266,7 +269,7 @@ class OfflineStage(Stage):
             "fun_time_s": sum(r.fun_time_s for r in results), "jac_time_s": sum(r.jac_time_s for r in results),
             "history": [list(h) for r in results for h in r.history],
             "runs": [{"iterations": r.iterations, "status": r.status, "wall_time_s": r.wall_time_s} for r in results],
-            "grid_size": len(prob.grid),
+            "grid_size": prob.grid_size(), "refine_solver": off.refine_solver,
         }, 0)
         out.write("/offline/summary", {
             "preset": off.preset, "hit_time_s": t_h, "speed_at_hit_m_s": speed_hit, "peak_speed_m_s": float(speed[peak]),

@@ -91,32 +91,52 @@ def _margin(name, quantity, values, unit, tol, labels, times, hard=True) -> Fami
     return FamilyMargin(name, quantity, worst, unit, tol, labels[j], float(times[i]), worst >= -tol, hard)
 
 
-def violation_times(problem, x, rate_hz: float = 1000.0, zmp_fn=None, capsule_fn=None, max_new: int = 20) -> np.ndarray:
-    """Times [s] of the local worst violations of the per-sample families (sole band, ZMP, collision) on a dense grid.
+def _local_worst(t: np.ndarray, margin: np.ndarray, max_new: int) -> np.ndarray:
+    """Times of the local minima of ``margin`` (T,) where it is negative, the ``max_new`` worst, sorted."""
+    bad = margin < 0
+    picks = [i for i in range(len(t)) if bad[i] and (i == 0 or margin[i] <= margin[i - 1]) and (i == len(t) - 1 or margin[i] <= margin[i + 1])]
+    picks = sorted(picks, key=lambda i: margin[i])[:max_new]
+    return t[sorted(picks)]
 
-    These are added to the optimisation grid by the exchange loop of the offline stage.
+
+def violation_times(problem, x, rate_hz: float = 1000.0, zmp_fn=None, capsule_fn=None, max_new: int = 20,
+                    max_sole_drift_m: float = SOLE_DRIFT_M, max_sole_drift_rad: float = SOLE_DRIFT_RAD,
+                    trigger: float = 0.5) -> dict[str, np.ndarray]:
+    """Per family, the times [s] of the local worst violations on a dense grid, for the exchange loop.
+
+    A family triggers where its dense-grid margin uses more than ``trigger`` times its
+    verification tolerance (ZMP and collision: 1 mm; sole: ``max_sole_drift_*``; the
+    families beyond the paper: their tolerance), so that the exchange stops once the
+    verification would pass with room to spare. At most ``max_new`` times per family.
+
+    Returns:
+        family name -> (n,) times to add to that family's grid (families without violations omitted).
     """
     s = dense_samples(problem, x, rate_hz)
     t = s.t.numpy()
-    worst = np.zeros(len(t))  # most negative margin per time
+    out: dict[str, np.ndarray] = {}
     with torch.no_grad():
-        poses = problem.km.link_poses(s.q, [sp.frame for sp in problem.soles.values()])
-        for sp in problem.soles.values() if problem.s.use_soles else ():
-            tr = poses[sp.frame]
-            dp = (tr[:, :3, 3] - torch.as_tensor(sp.position, dtype=DT)).abs().max(1).values.numpy()
-            dr = rotation_log(tr[:, :3, :3] @ torch.as_tensor(sp.rotation, dtype=DT).T).abs().max(1).values.numpy()
-            worst = np.minimum(worst, np.minimum(problem.s.sole_band_m * 1.05 - dp, problem.s.sole_band_rad * 1.05 - dr))
+        if problem.s.use_soles:
+            poses = problem.km.link_poses(s.q, [sp.frame for sp in problem.soles.values()])
+            worst = np.full(len(t), np.inf)
+            for sp in problem.soles.values():
+                tr = poses[sp.frame]
+                dp = (tr[:, :3, 3] - torch.as_tensor(sp.position, dtype=DT)).norm(dim=1).numpy()
+                dr = rotation_log(tr[:, :3, :3] @ torch.as_tensor(sp.rotation, dtype=DT).T).norm(dim=1).numpy()
+                worst = np.minimum(worst, np.minimum((trigger * max_sole_drift_m - dp) / max_sole_drift_m,
+                                                     (trigger * max_sole_drift_rad - dr) / max_sole_drift_rad))
+            out["sole"] = _local_worst(t, worst, max_new)
         if zmp_fn is not None:
             z = zmp_fn(s.q, s.qd, s.qdd).numpy()
             d = np.array([signed_distance(problem.polygon.hull, p) for p in z]) - problem.s.zmp_margin
-            worst = np.minimum(worst, d + 2e-4)
+            out["zmp"] = _local_worst(t, d + trigger * ZMP_TOL_M, max_new)
         if capsule_fn is not None:
-            worst = np.minimum(worst, capsule_fn(s.q).numpy().min(1) - problem.s.collision_margin + 2e-4)
-    bad = worst < 0
-    # local minima of the margin inside each violated run
-    picks = [i for i in range(len(t)) if bad[i] and (i == 0 or worst[i] <= worst[i - 1]) and (i == len(t) - 1 or worst[i] <= worst[i + 1])]
-    picks = sorted(picks, key=lambda i: worst[i])[:max_new]
-    return t[sorted(picks)]
+            d = capsule_fn(s.q).numpy().min(1) - problem.s.collision_margin
+            out["collision"] = _local_worst(t, d + trigger * COLLISION_TOL_M, max_new)
+        for name, (fn, _) in getattr(problem, "extra_families", {}).items():
+            v = fn(s.q, s.qd, s.qdd).numpy().min(1)
+            out[name] = _local_worst(t, v + trigger * EXTRA_TOL.get(name, 0.0), max_new)
+    return {k: v for k, v in out.items() if len(v)}
 
 
 def verify(problem, x, rate_hz: float = 1000.0, zmp_fn=None, capsule_fn=None, max_sole_drift_m: float = SOLE_DRIFT_M,
