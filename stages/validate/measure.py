@@ -16,7 +16,8 @@ validate.mcap. Failure causes (machine-readable :attr:`Verdict.cause`):
 ``torque_saturation``  a joint's torque was clipped at its peak torque for longer than ``max_saturation_s``
 ``velocity_limit``     a joint moved faster than its velocity limit x (1 + ``velocity_tolerance``)
 ``racket_error``       sweet-spot position error at t_h above ``max_racket_error_m``
-``speed_error``        normal speed at t_h off the plan by more than ``max_speed_error`` (fraction)
+``speed_error``        normal speed at t_h off the plan by more than ``max_speed_error`` (fraction of
+                       max(planned speed, 1 m/s): a slow plan is judged in absolute terms)
 =====================  ============================================================
 """
 
@@ -31,6 +32,9 @@ from swingopt.stages.validate.stabiliser import HalfPlanes
 CAUSES = ("fall", "non_sole_contact", "self_collision", "slip", "zmp_outside", "torque_saturation", "velocity_limit",
           "racket_error", "speed_error")
 """Every failure cause the validator can name."""
+
+SPEED_FLOOR_M_S = 1.0
+"""Planned speeds below this are compared in absolute terms (a fraction of this speed) [m/s]."""
 
 
 @dataclass(frozen=True)
@@ -165,7 +169,7 @@ class Monitor:
         """End-of-swing checks at t_h: racket position and normal speed against the plan."""
         if position_error_m > self.lim.max_racket_error_m:
             self._fail("racket_error", t_h, f"sweet spot {position_error_m * 100:.1f} cm from the plan at t_h (limit {self.lim.max_racket_error_m * 100:.0f} cm)")
-        err = abs(speed - speed_ref) / max(abs(speed_ref), 1e-9)
+        err = abs(speed - speed_ref) / max(abs(speed_ref), SPEED_FLOOR_M_S)
         if err > self.lim.max_speed_error:
             self._fail("speed_error", t_h, f"normal speed {speed:.2f} m/s at t_h against {speed_ref:.2f} m/s planned ({err * 100:.1f} %, limit {self.lim.max_speed_error * 100:.0f} %)")
 

@@ -1,0 +1,174 @@
+"""The validate stage end to end: the verdicts it names, bit-for-bit determinism, validate.mcap read back, the report.
+
+Plans come from the offline stage on the small problem of test_offline_stage.py (solved once per module, with and
+without the feet constraint, in parallel), plus one gentle hand-made plan (a slow racket-arm motion with the feet
+and the body still) that a correct validator must pass.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import swingopt_cmd
+
+from swingopt.pipeline.artefacts import read_artefact
+from swingopt.pipeline.config import RobotConf
+from swingopt.robots.loader import build_swing_model
+from swingopt.stages.validate.reference import build_reference, sole_poses
+from swingopt.stages.validate.run import RunSpec, simulate
+
+SMALL = (
+    "stages=[offline]", "offline.n_ctrl=11", "offline.grid_rate_hz=10", "offline.sole_band_m=1e-3", "offline.sole_band_rad=2e-3",
+    "offline.band_schedule=[]", "offline.max_sole_drift_m=5e-3", "offline.max_sole_drift_rad=1e-2", "offline.refinements=3",
+    "offline.sample_rate_hz=100", "offline.render=false", "keypose.render=false",
+)
+QUIET = dict(progress_every_s=0.0)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def one_torch_thread():
+    """As the CLI does per job (torch_threads=1): more threads only contend on these small batches."""
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
+@pytest.fixture(scope="module")
+def plans(tmp_path_factory) -> dict[str, Path]:
+    """offline.mcap of the small problem, with the feet constraint (``soles``) and without it (``no_soles``)."""
+    base = tmp_path_factory.mktemp("validate")
+    env = {**os.environ, "HYDRA_FULL_ERROR": "1"}
+    runs = {"soles": (), "no_soles": ("offline.soles=false",)}
+    procs = {name: subprocess.Popen([sys.executable, "-m", "swingopt.pipeline.cli", f"hydra.run.dir={base / name}", *SMALL, *extra],
+                                    cwd=base, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+             for name, extra in runs.items()}
+    for name, proc in procs.items():
+        out, _ = proc.communicate(timeout=900)
+        assert proc.returncode == 0, out[-3000:]
+    return {name: base / name / "offline.mcap" for name in runs}
+
+
+def _load(path: Path, time_scale: float = 1.0):
+    art = read_artefact(path, expected_stage="offline")
+    sm = build_swing_model(RobotConf(), urdf=art.attachments["robot.urdf"].decode())
+    return sm, build_reference(sm, art.first("/offline/spline"), sole_poses(art.first("/offline/support"), sm), time_scale=time_scale)
+
+
+@pytest.fixture(scope="module")
+def small(plans):
+    return _load(plans["soles"])
+
+
+def gentle_plan(path: Path):
+    """The small plan's initial pose held still, with the racket arm's shoulder moving 0.3 rad and back."""
+    art = read_artefact(path, expected_stage="offline")
+    sm = build_swing_model(RobotConf(), urdf=art.attachments["robot.urdf"].decode())
+    spline = dict(art.first("/offline/spline"))
+    q0 = np.array(art.first("/offline/samples")["q"])  # q(0) (the first control point is not: unclamped knots)
+    ctrl = np.tile(q0, (8, 1))
+    for name, amp in (("RARM_JOINT0", 0.3), ("RARM_JOINT1", 0.15)):
+        ctrl[3:5, sm.kinematics.index(name)] += amp
+    spline.update(n_ctrl=8, control_points=ctrl.tolist(), hit_time_s=0.9)  # the arm moving fastest
+    return sm, build_reference(sm, spline, sole_poses(art.first("/offline/support"), sm))
+
+
+@pytest.fixture(scope="module")
+def gentle(plans):
+    return gentle_plan(plans["soles"])
+
+
+@pytest.fixture(scope="module")
+def nominal(small):
+    sm, ref = small
+    return simulate(sm, ref, RunSpec(**QUIET))
+
+
+def test_gentle_plan_succeeds_and_tracks_the_racket(gentle):
+    sm, ref = gentle
+    res = simulate(sm, ref, RunSpec(**QUIET))
+    s = res.summary
+    assert res.verdict.success, res.verdict
+    assert res.verdict.cause is None and res.failures == [] and res.self_contacts == [] and res.non_sole_contacts == []
+    assert abs(s["speed_at_hit_m_s"] - s["speed_at_hit_plan_m_s"]) < 0.05 * max(s["speed_at_hit_plan_m_s"], 1.0)
+    assert s["racket_error_at_hit_m"] < 0.01
+    assert s["min_zmp_margin_m"] > 0.02 and max(s["max_slip_m"].values()) < 1e-3
+    assert s["simulated_s"] == pytest.approx(ref.duration_s + 0.5, abs=1.5e-3)  # the whole swing and the hold
+
+
+def test_runs_are_identical_bit_for_bit(gentle):
+    sm, ref = gentle
+    spec = RunSpec(settle_s=0.1, hold_s=0.0, **QUIET)
+    a, b = simulate(sm, ref, spec), simulate(sm, ref, spec)
+    assert a.arrays.keys() == b.arrays.keys()
+    for key in a.arrays:
+        assert a.arrays[key].tobytes() == b.arrays[key].tobytes(), key
+    assert json.dumps(a.summary, sort_keys=True) == json.dumps(b.summary, sort_keys=True)
+
+
+def test_the_small_swing_is_judged_to_slip(small, nominal):
+    """The swing asks the soles for more yaw moment than friction gives: the left sole, nearly unloaded, slides."""
+    _, ref = small
+    res = nominal
+    assert not res.verdict.success
+    assert res.verdict.cause == "slip" and "sole" in res.verdict.detail
+    assert 0.5 < res.verdict.time_s < ref.hit_time_s
+
+
+def test_a_30_percent_faster_swing_fails_earlier(small, nominal, plans):
+    sm, _ = small
+    _, fast = _load(plans["soles"], time_scale=1.3)
+    res = simulate(sm, fast, RunSpec(**QUIET))
+    assert fast.duration_s == pytest.approx(2.0, abs=1e-3)
+    assert res.verdict.cause == "slip" and res.verdict.time_s < nominal.verdict.time_s
+
+
+def test_without_the_stabiliser_the_swing_also_slips(small):
+    """Documented result: the stabiliser cannot create friction; switched off, the named cause is the same."""
+    sm, ref = small
+    res = simulate(sm, ref, replace(RunSpec(**QUIET), stabiliser=replace(RunSpec().stabiliser, enabled=False)))
+    assert res.verdict.cause == "slip"
+
+
+def test_a_plan_without_the_feet_constraint_is_rejected(plans):
+    sm, ref = _load(plans["no_soles"])
+    res = simulate(sm, ref, RunSpec(**QUIET))
+    assert res.verdict.cause in ("slip", "zmp_outside", "fall") and res.verdict.time_s < 0.6, res.verdict
+
+
+def test_stage_writes_the_documented_artefact_and_report(plans, tmp_path):
+    run = tmp_path / "run"
+    proc = swingopt_cmd(f"hydra.run.dir={run}", "stages=[validate]", f"inputs.offline={plans['soles']}",
+                        "validate.robustness.enabled=true", "validate.robustness.mass_scales=[1.1]", "validate.robustness.friction_mus=[1.0]",
+                        "validate.robustness.delays_s=[0.005]", "validate.robustness.push_forces_n=[50]", cwd=tmp_path, timeout=600)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    assert "validate [nominal]: FAILURE slip" in proc.stdout + proc.stderr
+    art = read_artefact(run / "validate.mcap", expected_stage="validate")
+    assert {"/validate/summary", "/validate/samples", "/validate/runs", "/validate/compare", "/validate/robustness",
+            "/validate/support", "/tf", "/robot/scene"} <= set(art.channels)
+    summary = art.first("/validate/summary")
+    assert summary["verdict"]["cause"] == "slip" and summary["verdict"]["success"] is False
+    assert set(summary["variants"]) == {"nominal", "stabiliser_off", "ball"}
+    assert len(summary["kept_pairs"]) > 100 and summary["realtime_factor"] > 0
+    samples = [m for _, m in art.messages("/validate/samples")]
+    assert len(samples[0]["q"]) == 39 and len(samples[0]["tau_ratio"]) == 33
+    assert samples[1]["t"] - samples[0]["t"] == pytest.approx(0.002)  # 500 Hz
+    assert max(abs(r) for m in samples for r in m["tau_ratio"]) <= 1.0 + 1e-12  # applied torques respect the peaks
+    runs = [m for _, m in art.messages("/validate/runs")]
+    assert [r["kind"] for r in runs] == ["nominal", "variant", "variant"] + ["robustness"] * 4
+    ball = next(r for r in runs if r["label"] == "ball")["ball"]
+    assert ball["spec"]["mass_kg"] == 0.057 and ball["spec"]["radius_m"] == 0.033
+    rob = art.first("/validate/robustness")
+    assert rob["runs"] == 4 and set(rob["families"]) == {"mass", "friction", "delay", "push"}
+    assert "validate_strip.png" in art.attachments and art.attachments["validate_strip.png"][:4] == b"\x89PNG"
+    html = (run / "report.html").read_text()
+    assert "PyBullet validation: failure (slip)" in html and "Robustness" in html and "successes / runs" in html
