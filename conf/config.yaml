@@ -24,6 +24,8 @@ inputs:
 report:
   enabled: true
   filename: report.html
+  # artefacts of other runs to add, e.g. [runs/ext/offline.mcap] (paper and extended offline presets side by side)
+  include: []
 
 hydra:
   job:

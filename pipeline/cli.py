@@ -42,7 +42,8 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
     if conf.report.enabled:
         from swingopt.reports.builder import build_report
 
-        report = build_report(run_dir, run_dir / conf.report.filename)
+        report = build_report(run_dir, run_dir / conf.report.filename,
+                              include=[Path(p) for p in conf.report.include])
         summary["report"] = str(report)
         log.info("report: %s", report)
     return summary

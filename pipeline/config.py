@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Optional
 
 from hydra.core.config_store import ConfigStore
@@ -223,6 +224,7 @@ class ReportConf:
 
     enabled: bool = True
     filename: str = "report.html"
+    include: list[str] = field(default_factory=list)  # extra artefacts of other runs, e.g. [runs/ext/offline.mcap]
 
 
 @dataclass
@@ -342,6 +344,10 @@ def validate(cfg: DictConfig | SwingoptConf) -> SwingoptConf:
             raise ConfigError("stages", s, list(PIPELINE_STAGES))
     if not conf.report.filename.endswith(".html") or "/" in conf.report.filename:
         raise ConfigError("report.filename", conf.report.filename, "a file name ending in .html (no folder)")
+    for path in conf.report.include:
+        if not str(path).endswith(".mcap") or not Path(path).is_file():
+            raise ConfigError("report.include", path, "paths of existing .mcap artefact files",
+                              "not a .mcap file" if not str(path).endswith(".mcap") else "file not found")
     return conf
 
 

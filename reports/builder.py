@@ -4,6 +4,11 @@ Usage::
 
     from swingopt.reports.builder import build_report
     path = build_report(Path("runs/2024-01-01_000000"))
+    # with artefacts of other runs, e.g. the extended offline preset beside the paper's:
+    path = build_report(Path("runs/paper"), include=[Path("runs/ext/offline.mcap")])
+
+With two or more offline artefacts the report adds the "Offline presets side by
+side" section (:mod:`swingopt.reports.sections.presets`) after the offline sections.
 
 The page inlines plotly.js once, its CSS and every image (``data:`` URIs), so it
 opens offline and references no external URL.
@@ -12,6 +17,7 @@ opens offline and references no external URL.
 from __future__ import annotations
 
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
@@ -25,6 +31,8 @@ from swingopt.pipeline.atomic import atomic_write_text
 from swingopt.pipeline.errors import ArtefactError
 from swingopt.reports.sections import Section, renderer_for
 from swingopt.reports.sections.generic import provenance_html
+from swingopt.reports.sections.offline import STAGE as OFFLINE_STAGE
+from swingopt.reports.sections.presets import render_presets
 
 STAGE_ORDER: tuple[str, ...] = ("model", "keypose", "offline", "patterns", "validate", "online")
 """Pipeline order of the stages; unknown stages follow, alphabetically."""
@@ -42,9 +50,10 @@ class RenderedSection:
         stage: stage name.
         title: heading.
         anchor: unique element id, ``stage-<name>``.
-        file: the artefact's file name.
+        file: the artefact's file name (its path for an included artefact; "" for a
+            section drawn from several artefacts).
         html: the renderer's body.
-        provenance: the provenance block.
+        provenance: the provenance block ("" for a section drawn from several artefacts).
     """
 
     stage: str
@@ -76,7 +85,27 @@ def load_artefacts(run_dir: Path) -> list[Artefact]:
     return sorted((read_artefact(p) for p in paths), key=stage_sort_key)
 
 
+def load_included(paths: Sequence[Path], have: Sequence[Artefact] = ()) -> list[Artefact]:
+    """Read the extra artefact files ``paths`` (artefacts of other runs).
+
+    A file that is the same as one in ``have`` or an earlier entry of ``paths``
+    (same resolved path) is read once.
+
+    Raises:
+        ArtefactError: naming the first file that is missing, truncated, corrupt or foreign.
+    """
+    seen = {a.path.resolve() for a in have}
+    out = []
+    for p in paths:
+        art = read_artefact(Path(p))
+        if art.path.resolve() not in seen:
+            seen.add(art.path.resolve())
+            out.append(art)
+    return out
+
+
 def _anchor(stage: str, used: set[str]) -> str:
+    """A unique element id ``stage-<name>``; repeats get ``-2``, ``-3`` ... (``used`` is updated)."""
     base = "stage-" + (re.sub(r"[^A-Za-z0-9_-]+", "-", stage).strip("-") or "unnamed")
     anchor, n = base, 2
     while anchor in used:
@@ -85,18 +114,37 @@ def _anchor(stage: str, used: set[str]) -> str:
     return anchor
 
 
-def render_sections(artefacts: list[Artefact]) -> list[RenderedSection]:
-    """Render each artefact with its stage's renderer and attach its provenance."""
+def render_sections(artefacts: list[Artefact], included: Sequence[Artefact] = ()) -> list[RenderedSection]:
+    """Render each artefact with its stage's renderer and attach its provenance.
+
+    Args:
+        artefacts: the ordered artefacts.
+        included: those of ``artefacts`` that come from outside the run folder; their
+            sections show the path as given instead of the file name.
+
+    Returns:
+        One section per artefact, plus the "Offline presets side by side" section after
+        the last offline section when two or more offline artefacts carry a summary.
+    """
     used: set[str] = set()
+    extra = {id(a) for a in included}
     out = []
     for art in artefacts:
         sec: Section = renderer_for(art.stage)(art)
         out.append(
             RenderedSection(
-                stage=art.stage, title=sec.title, anchor=_anchor(art.stage, used), file=art.path.name,
+                stage=art.stage, title=sec.title, anchor=_anchor(art.stage, used),
+                file=str(art.path) if id(art) in extra else art.path.name,
                 html=sec.html, provenance=provenance_html(art.provenance),
             )
         )
+    comparison = render_presets(artefacts, [s.anchor for s in out], [s.file for s in out])
+    if comparison is not None:
+        last = max(i for i, a in enumerate(artefacts) if a.stage == OFFLINE_STAGE)
+        out.insert(last + 1, RenderedSection(
+            stage=comparison.stage, title=comparison.title, anchor=_anchor(comparison.stage, used), file="",
+            html=comparison.html, provenance="",
+        ))
     return out
 
 
@@ -109,39 +157,47 @@ def _environment() -> jinja2.Environment:
     )
 
 
-def render_html(run_dir: Path, sections: list[RenderedSection], created: str | None = None) -> str:
+def render_html(run_dir: Path, sections: list[RenderedSection], created: str | None = None,
+                included: Sequence[Path] = ()) -> str:
     """Render the full page for already-rendered sections.
 
     Args:
         run_dir: shown in the header.
         sections: the ordered sections.
         created: header timestamp (default: now, UTC).
+        included: artefact files from outside ``run_dir``, listed in the header.
     """
     created = created or datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC")
     n_figures = sum(s.html.count(FIGURE_MARK) for s in sections)
     return _environment().get_template(TEMPLATE_NAME).render(
         run_dir=str(run_dir), run_name=Path(run_dir).name, created=created, version=__version__,
-        sections=sections, n_figures=n_figures, plotly_js=plotly.offline.get_plotlyjs(),
+        sections=sections, n_artefacts=sum(1 for s in sections if s.file), included=[str(p) for p in included],
+        n_figures=n_figures, plotly_js=plotly.offline.get_plotlyjs(),
     )
 
 
-def build_report(run_dir: Path, out: Path | None = None) -> Path:
+def build_report(run_dir: Path, out: Path | None = None, include: Sequence[Path] = ()) -> Path:
     """Build the HTML report of ``run_dir`` and write it atomically.
 
     Args:
         run_dir: the run folder holding one ``<stage>.mcap`` per finished stage.
         out: destination file (default: ``run_dir/report.html``).
+        include: extra artefact files (e.g. ``runs/ext/offline.mcap`` of another run),
+            validated like the run folder's and shown after them within their stage.
 
     Returns:
         The path written.
 
     Raises:
-        ArtefactError: no artefact in ``run_dir``, or one is truncated, corrupt or foreign
-            (nothing is written then).
+        ArtefactError: no artefact in ``run_dir``, or one of its or ``include``'s files is
+            missing, truncated, corrupt or foreign (nothing is written then).
     """
     run_dir = Path(run_dir)
-    sections = render_sections(load_artefacts(run_dir))
-    text = render_html(run_dir.resolve(), sections)
+    own = load_artefacts(run_dir)
+    extra = load_included(include, own)
+    artefacts = sorted(own + extra, key=stage_sort_key)  # stable: the run folder's first on ties
+    sections = render_sections(artefacts, extra)
+    text = render_html(run_dir.resolve(), sections, included=[a.path for a in extra])
     dest = Path(out) if out is not None else run_dir / REPORT_NAME
     atomic_write_text(dest, text)
     return dest

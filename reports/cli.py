@@ -1,4 +1,7 @@
-"""``swingopt-report DIR [--out FILE]``: build a run folder's HTML report.
+"""``swingopt-report DIR [--out FILE] [--include FILE.mcap ...]``: build a run folder's HTML report.
+
+``--include`` adds artefacts of other runs, e.g. the extended offline preset beside
+the paper's: ``swingopt-report runs/paper --include runs/ext/offline.mcap``.
 
 Prints the report's path; on a :class:`~swingopt.pipeline.errors.SwingoptError`
 prints its message to stderr and exits with
@@ -22,6 +25,8 @@ def _parser() -> argparse.ArgumentParser:
     )
     p.add_argument("run_dir", type=Path, metavar="DIR", help="run folder holding the *.mcap artefacts")
     p.add_argument("--out", type=Path, default=None, metavar="FILE", help="output file (default: DIR/report.html)")
+    p.add_argument("--include", type=Path, nargs="+", action="extend", default=[], metavar="FILE.mcap",
+                   help="artefact files of other runs to add (e.g. runs/ext/offline.mcap); may be repeated")
     return p
 
 
@@ -38,7 +43,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     from swingopt.reports.builder import build_report
 
     try:
-        path = build_report(args.run_dir, args.out)
+        path = build_report(args.run_dir, args.out, include=args.include)
     except SwingoptError as exc:
         print(f"swingopt-report: error: {exc}", file=sys.stderr)
         return EXIT_CODE

@@ -156,9 +156,11 @@ def _solver_log(p: dict[str, float], final_speed: float) -> dict:
             "history": history}
 
 
-def _margins(violated: Sequence[str]) -> dict:
+def _margins(violated: Sequence[str], families: Sequence[str] | None = None) -> dict:
     fams = []
     for name, quantity, unit, margin, where, hard in MARGIN_FAMILIES:
+        if families is not None and name not in families:
+            continue
         bad = name in violated
         m = VIOLATED_MARGIN if bad else margin
         fams.append({"name": name, "quantity": quantity, "worst_margin": m, "unit": unit, "tolerance": 1e-6,
@@ -172,7 +174,7 @@ def _sole_corners(cx: float, cy: float) -> list[list[float]]:
 
 
 def write_offline_artefact(path: Path, preset: str = "paper", violated: Sequence[str] = (),
-                           with_strip: bool = True) -> Path:
+                           with_strip: bool = True, families: Sequence[str] | None = None) -> Path:
     """Write a synthetic ``offline.mcap`` following the offline artefact schema.
 
     Args:
@@ -180,6 +182,8 @@ def write_offline_artefact(path: Path, preset: str = "paper", violated: Sequence
         preset: ``"paper"`` or ``"extended"`` (see :data:`PRESETS`).
         violated: constraint families written with a negative margin and ``ok`` false.
         with_strip: attach ``swing_strip.png``.
+        families: the constraint families written to ``/offline/margins`` (default: every
+            one of :data:`MARGIN_FAMILIES`).
 
     Returns:
         ``path``.
@@ -216,7 +220,7 @@ def write_offline_artefact(path: Path, preset: str = "paper", violated: Sequence
                 "sweet_spot": s["sweet"][i], "sweet_spot_velocity": s["sweet_v"][i],
                 "normal_speed": float(s["speed"][i]), "zmp": s["zmp"][i], "com": s["com"][i],
             }, int(round(float(t) * SEC)))
-        w.write("/offline/margins", _margins(violated), 0)
+        w.write("/offline/margins", _margins(violated, families), 0)
         w.write("/offline/solver", _solver_log(p, summary["speed_at_hit_m_s"]), 0)
         w.write("/offline/summary", summary, 0)
         w.write("/offline/support", {

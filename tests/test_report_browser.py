@@ -13,6 +13,7 @@ import zlib
 from pathlib import Path
 
 import pytest
+from offline_fixtures import write_offline_artefact
 from report_fixtures import write_keypose_artefact, write_plain_artefact
 
 from swingopt.reports import builder
@@ -117,3 +118,21 @@ def test_real_pipeline_report_renders_without_errors(pipeline_run: Path, tmp_pat
     assert 'data-status="ok"' in body.group(0), body.group(0)
     assert _rendered_plots(dom) == n_figures
     assert dom.count("<img") >= 3  # the three TinyRenderer pose pictures
+
+
+def test_presets_comparison_report_renders_without_errors(tmp_path: Path) -> None:
+    """A paper run with the extended preset's artefact included: every plot renders, no script error."""
+    (tmp_path / "paper").mkdir()
+    (tmp_path / "ext").mkdir()
+    write_offline_artefact(tmp_path / "paper" / "offline.mcap", "paper")
+    write_offline_artefact(tmp_path / "ext" / "offline.mcap", "extended")
+    report = builder.build_report(tmp_path / "paper", include=[tmp_path / "ext" / "offline.mcap"])
+    n_figures = report.read_text(encoding="utf-8").count('class="plotly-graph-div"')
+    assert n_figures == 8
+    dom = _run_chromium(tmp_path, "--dump-dom", report.resolve().as_uri()).stdout
+    body = re.search(r"<body[^>]*>", dom)
+    errors = re.search(r'<pre id="js-errors">(.*?)</pre>', dom, re.S)
+    assert errors is not None and errors.group(1).strip() == "", errors.group(1) if errors else dom[:500]
+    assert body and 'data-status="ok"' in body.group(0), body.group(0) if body else dom[:500]
+    assert _rendered_plots(dom) == n_figures
+    assert 'id="stage-offline-presets"' in dom and '<table class="data presets">' in dom

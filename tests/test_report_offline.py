@@ -66,7 +66,9 @@ def paper_sec(offline_run: tuple[Path, str]) -> str:
 def test_offline_renderer_registered_and_titles_name_the_preset(offline_run: tuple[Path, str]) -> None:
     assert load_renderers()[STAGE] is render_offline and renderer_for("offline") is render_offline
     _, html = offline_run
-    assert re.findall(r'<section class="stage" id="([^"]+)"', html) == ["stage-offline", "stage-offline-2"]
+    # two offline artefacts with summaries: the presets comparison follows them
+    assert re.findall(r'<section class="stage" id="([^"]+)"', html) == [
+        "stage-offline", "stage-offline-2", "stage-offline-presets"]
     assert "Offline swing optimisation (paper preset)" in _section(html, "stage-offline")
     assert "Offline swing optimisation (extended preset)" in _section(html, "stage-offline-2")
     assert '<a href="#stage-offline-2">Offline swing optimisation (extended preset)</a>' in html
