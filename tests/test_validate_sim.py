@@ -18,7 +18,7 @@ from swingopt.stages.validate.reference import sole_poses, sole_wrenches
 from swingopt.stages.validate.run import DEFAULT_GAINS, _foot_links, candidate_pairs
 from swingopt.stages.validate.simulation import GRAVITY, SimSettings, Simulation
 from swingopt.stages.validate.stabiliser import HalfPlanes, project_into
-from swingopt.stages.validate.tracking import joint_gains, tracking_torque
+from swingopt.stages.validate.tracking import block_inertias, joint_gains, tracking_torque
 
 
 @pytest.fixture(scope="module")
@@ -46,7 +46,7 @@ def _hold(sim, sm, q0, soles, steps):
     sim.reset(q0)
     for _ in range(steps):
         qj, qdj = sim.joint_state()
-        sim.apply_torques(tracking_torque(tau_ff, q0[6:], np.zeros_like(qj), qj, qdj, gains, sim.joint_mass_matrix_inverse(qj)))
+        sim.apply_torques(tracking_torque(tau_ff, q0[6:], np.zeros_like(qj), qj, qdj, gains, block_inertias(gains, sim.joint_mass_matrix_inverse(qj))))
         sim.step()
     return tree
 

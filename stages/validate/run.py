@@ -23,7 +23,7 @@ from swingopt.stages.validate.measure import FailureLimits, Monitor, Recorder, V
 from swingopt.stages.validate.reference import SIDES, Reference
 from swingopt.stages.validate.simulation import SimSettings, Simulation, matrix_to_rpy, quat_to_matrix
 from swingopt.stages.validate.stabiliser import Sensors, Stabiliser, StabiliserGains
-from swingopt.stages.validate.tracking import joint_gains, tracking_torque
+from swingopt.stages.validate.tracking import block_inertias, joint_gains, tracking_torque
 
 log = logging.getLogger("swingopt")
 
@@ -63,6 +63,9 @@ class RunSpec:
         label: name of the run in log lines.
         collision_scope: ``"all"`` checks every :func:`candidate_pairs` pair; ``"plan"`` only the
             self-collision pairs the plan was optimised against (robot.yaml ``collision_pairs``, Eq. 13).
+        model_period_s: how often the PD's group inertias are refreshed from the mass matrix at the measured
+            posture [s] (10 ms: a ``calculateMassMatrix`` call costs about 0.5 ms here; the
+            joints move at most 0.04-0.09 rad in 10 ms at the 4 / 9 rad/s limits).
     """
 
     sim: SimSettings = field(default_factory=SimSettings)
@@ -80,6 +83,7 @@ class RunSpec:
     progress_every_s: float = 0.5
     label: str = "nominal"
     collision_scope: str = "all"
+    model_period_s: float = 0.01
 
 
 @dataclass
@@ -227,6 +231,9 @@ def simulate(sm: SwingModel, ref: Reference, spec: RunSpec) -> RunResult:
         stop_at = None
         next_log = spec.progress_every_s
         ball_info = {"launched": False, "touched_at": None, "left_at": None}
+        model_every = max(1, int(round(spec.model_period_s / dt)))
+        com_prev = None
+        inertias = None
         t0 = time.perf_counter()
         for step in range(n_total):
             k = min(max(step - n_settle, 0), n_swing - 1)
@@ -246,7 +253,9 @@ def simulate(sm: SwingModel, ref: Reference, spec: RunSpec) -> RunResult:
                     moment += c.normal_force * c.position[:2]
                     total += c.normal_force
             zmp_m = moment / total if total > 1e-6 else np.full(2, np.nan)
-            com, com_v = sim.center_of_mass()
+            com = sim.center_of_mass()
+            com_v = np.zeros(3) if com_prev is None else (com - com_prev) / dt  # backward difference
+            com_prev = com
             sensors = Sensors(zmp_m, fz, com, com_v, np.array([roll, pitch, yaw]))
             offsets = stab.offsets(k, sensors)
             if swing and step - n_settle >= n_swing:  # holding the final pose: no plan velocity
@@ -256,7 +265,9 @@ def simulate(sm: SwingModel, ref: Reference, spec: RunSpec) -> RunResult:
             tau_ff = ref.tau_ff[k] if spec.feedforward else np.zeros(km.n_joints)
             if not swing:
                 tau_ff = ref.tau_ff[0] if spec.feedforward else tau_ff
-            tau_des = tracking_torque(tau_ff, ref.q[k, 6:] + offsets, qd_ref, qj, qdj, gains, sim.joint_mass_matrix_inverse(qj))
+            if step % model_every == 0:
+                inertias = block_inertias(gains, sim.joint_mass_matrix_inverse(qj))
+            tau_des = tracking_torque(tau_ff, ref.q[k, 6:] + offsets, qd_ref, qj, qdj, gains, inertias)
             pending.append(tau_des)
             tau_cmd = pending.popleft()
             applied = sim.apply_torques(tau_cmd)

@@ -271,17 +271,17 @@ class Simulation:
                             physicsClientId=self.cid)
         return np.asarray(st[6])
 
-    def center_of_mass(self) -> tuple[np.ndarray, np.ndarray]:
-        """Whole-body COM (3,) [m] and its velocity (3,) [m/s], world."""
+    def center_of_mass(self) -> np.ndarray:
+        """Whole-body COM (3,) [m], world (link COM positions from ``getLinkStates``, no velocities: cheaper)."""
         c = self.cid
-        idx = list(range(p.getNumJoints(self.body, physicsClientId=c)))
-        if not hasattr(self, "_masses"):
-            self._masses = np.array([p.getDynamicsInfo(self.body, j, physicsClientId=c)[0] for j in [-1] + idx])
-        states = p.getLinkStates(self.body, idx, computeLinkVelocity=1, physicsClientId=c)
-        pos = [p.getBasePositionAndOrientation(self.body, physicsClientId=c)[0]] + [s[0] for s in states]
-        vel = [p.getBaseVelocity(self.body, physicsClientId=c)[0]] + [s[6] for s in states]
-        m = self._masses
-        return m @ np.asarray(pos) / m.sum(), m @ np.asarray(vel) / m.sum()
+        if not hasattr(self, "_massive"):
+            n = p.getNumJoints(self.body, physicsClientId=c)
+            masses = {j: p.getDynamicsInfo(self.body, j, physicsClientId=c)[0] for j in [-1] + list(range(n))}
+            self._massive = [j for j in range(n) if masses[j] > 0]
+            self._masses = np.array([masses[-1]] + [masses[j] for j in self._massive])
+        states = p.getLinkStates(self.body, self._massive, physicsClientId=c)
+        pos = [p.getBasePositionAndOrientation(self.body, physicsClientId=c)[0]] + [st[0] for st in states]
+        return self._masses @ np.asarray(pos) / self._masses.sum()
 
     def total_mass(self) -> float:
         """Total mass of the robot [kg] (after ``mass_scale``)."""

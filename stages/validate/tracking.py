@@ -13,12 +13,15 @@ K_p and K_d [N m/rad, N m s/rad] are block-diagonal, one block per joint group
   honest choice; the ankle gains are lower, because a lifted foot has only
   0.01 kg m^2 about the ankle (K_d dt / I must stay well below 2 at 1 kHz);
 * ``{frequency_hz, damping_ratio}``: a mass-matrix block (arms, head),
-  ``K_p = M_gg Omega^2``, ``K_d = 2 zeta M_gg Omega`` with M_gg the group's block of the
-  joint mass matrix at the measured posture (PyBullet ``calculateMassMatrix``, every
-  step, about 35 us). A diagonal PD sized on the diagonal of M was tried first and
+  ``K_p = M_gg Omega^2``, ``K_d = 2 zeta M_gg Omega`` with M_gg = inv((M^-1)_gg), the group's
+  inertia with the other joints and the base free, from the
+  joint mass matrix at the measured posture (PyBullet ``calculateMassMatrix``, refreshed
+  every ``model_period_s``, 10 ms by default). A diagonal PD sized on the diagonal of M was tried first and
   diverged within 0.3 s: in the initial pose the left shoulder joints 1 and 3 have
   nearly parallel axes, so their inertia with the other arm joints free is about 100
-  times smaller than the diagonal entry.
+  times smaller than the diagonal entry. The plain block M_gg (the group's inertia with
+  the rest held) was stable without delay but oscillated under a 1 ms actuation delay:
+  the group's coupling to the torso and base amplifies its effective gain.
 
 The torque is clipped at the peak torque by the simulation, which counts the clipped
 steps (a measured figure, not a silent clamp).
@@ -95,8 +98,19 @@ def joint_gains(joint_names: Sequence[str], robot_groups: Mapping[str, Sequence[
     return JointGains(kp, kd, tuple(blocks))
 
 
+def block_inertias(gains: JointGains, mass_inverse: np.ndarray) -> list[np.ndarray]:
+    """The inertia matrix of each mass-matrix group, inv((M^-1)_gg) [kg m^2]: the group's inertia with every
+    other joint and the base free (so the PD can never be stiffer than planned, whatever the coupling).
+
+    Args:
+        gains: the gains (their groups).
+        mass_inverse: (n_joints, n_joints) joint block of the inverse floating-base mass matrix [1/(kg m^2)].
+    """
+    return [np.linalg.inv(mass_inverse[np.ix_(idx, idx)]) for idx, _, _ in gains.blocks]
+
+
 def tracking_torque(tau_ff: np.ndarray, q_ref: np.ndarray, qd_ref: np.ndarray, q: np.ndarray, qd: np.ndarray,
-                    gains: JointGains, mass_inverse: np.ndarray) -> np.ndarray:
+                    gains: JointGains, inertias: list[np.ndarray]) -> np.ndarray:
     """Desired joint torques (n_joints,) [N m] before the peak-torque limit.
 
     Args:
@@ -104,11 +118,10 @@ def tracking_torque(tau_ff: np.ndarray, q_ref: np.ndarray, qd_ref: np.ndarray, q
         q_ref, qd_ref: (n_joints,) reference positions [rad] (stabiliser offsets included) and velocities [rad/s].
         q, qd: (n_joints,) measured positions and velocities.
         gains: the PD gains.
-        mass_inverse: (n_joints, n_joints) joint block of the inverse floating-base mass matrix at q
-            [1/(kg m^2)]; a group's inertia is the inverse of its block.
+        inertias: :func:`block_inertias` at (about) the measured posture, one per mass-matrix group.
     """
     e, ed = q_ref - q, qd_ref - qd
     tau = tau_ff + gains.kp_diag * e + gains.kd_diag * ed
-    for idx, omega, zeta in gains.blocks:
-        tau[idx] += np.linalg.solve(mass_inverse[np.ix_(idx, idx)], omega**2 * e[idx] + 2 * zeta * omega * ed[idx])
+    for (idx, omega, zeta), inertia in zip(gains.blocks, inertias):
+        tau[idx] += inertia @ (omega**2 * e[idx] + 2 * zeta * omega * ed[idx])
     return tau
