@@ -110,6 +110,7 @@ class OfflineConf:
     zmp: bool = True
     collision: bool = True
     torque_limit_fraction: Optional[float] = None  # beyond the paper: |tau_j| <= fraction * peak torque (null: off)
+    torque_screen: Optional[float] = 0.25  # torque rows start for joints with |tau| >= this fraction of the limit at the warm start; the exchange adds the rest (null: all)
     friction_mu: Optional[float] = None  # beyond the paper: friction cone of each sole (null: off)
     yaw_moment: bool = False  # beyond the paper: |yaw moment of each sole| <= mu f_z rho (needs friction_mu)
     solver: str = "casadi_ipopt"  # main solve: slsqp | snopt | ipopt | casadi_ipopt (docs/solver_choice.md)
@@ -322,6 +323,8 @@ def validate(cfg: DictConfig | SwingoptConf) -> SwingoptConf:
         raise ConfigError("offline.hit_time_bounds_s", lo_hi, f"[lo, hi] with 0 < lo < hit_time_init_s = {off.hit_time_init_s} < hi < duration_s = {off.duration_s}")
     if off.torque_limit_fraction is not None and not 0 < off.torque_limit_fraction <= 1:
         raise ConfigError("offline.torque_limit_fraction", off.torque_limit_fraction, "null or 0 < fraction <= 1")
+    if off.torque_screen is not None and not 0 <= off.torque_screen <= 1:
+        raise ConfigError("offline.torque_screen", off.torque_screen, "null (all joints) or 0 <= fraction <= 1")
     if off.friction_mu is not None and not 0 < off.friction_mu <= 2:
         raise ConfigError("offline.friction_mu", off.friction_mu, "null or 0 < mu <= 2")
     if off.yaw_moment and off.friction_mu is None:

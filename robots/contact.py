@@ -218,19 +218,21 @@ def foot_wrenches(
 
     The ZMP p of the total wrench (f, n) is taken on the plane of the soles
     (z0 = mean of the two sole-centre heights) and the left share a = :func:`foot_split`
-    of it (or ``ratio``). Assumption: force *and* moment about the ZMP are split by the
-    same ratio, f_i = a_i f and n_p,i = a_i n_p with n_p = n - p x f (a_L = a,
-    a_R = 1 - a); moved to the sole centre c_i::
+    of it (or ``ratio``), a_L = a, a_R = 1 - a. The forces are split by the shares,
+    f_i = a_i f, with each foot's centre of pressure at its sole centre c_i; the part of
+    the moment that these forces do not produce, the residual about the origin
+    n_res = n - (a_L c_L + a_R c_R) x f, is split by the same shares::
 
-        n_i = a_i n_p + (p - c_i) x a_i f = a_i (n - c_i x f)
+        f_i = a_i f,        n_i = a_i n_res        (moment about c_i)
 
-    so the ZMP cancels out (no division by f_z here) and each foot carries a scaled copy
-    of the total wrench: its own centre of pressure coincides with the total ZMP. The
-    sum is exact (f_L + f_R = f, and n_L + c_L x f_L + n_R + c_R x f_R = n), which is
-    all the root balance needs; the per-foot split of the tilting moments is a modelling
-    choice (the physical per-foot CoP must lie in its own sole; this split
-    over-estimates the ankle roll/pitch moments when the ZMP lies between the feet and
-    is statically indeterminate anyway). The yaw moment n_z is split by the same ratio.
+    The sum is exact: f_L + f_R = f and n_L + c_L x f_L + n_R + c_R x f_R = n. With the
+    ZMP on the segment between the sole centres and a vertical force, n_res has no roll
+    or pitch part (the two soles' vertical forces carry the whole tilting moment, as two
+    flat feet do): the ankle roll / pitch moments are then only what the ZMP's offset
+    from the segment and the horizontal forces need, and the yaw moment n_res,z is shared
+    by the shares (no horizontal force couple between the feet is assumed, which is
+    conservative for the yaw limit). The split of a double support is statically
+    indeterminate; this is a modelling choice, documented in docs/offline.md.
 
     Args:
         tree: the robot's :class:`RigidBodyTree`.
@@ -254,12 +256,10 @@ def foot_wrenches(
         a = foot_split(zmp_of_wrench(f, n, z0), centers["left"][:2], centers["right"][:2], sharpness)
     else:
         a = torch.as_tensor(ratio, dtype=DTYPE).expand(f.shape[0])
-    out = {}
-    for side, share in (("left", a), ("right", 1.0 - a)):
-        c = centers[side].expand_as(f)
-        s = share.unsqueeze(-1)
-        out[side] = (s * f, s * (n - torch.linalg.cross(c, f, dim=-1)))
-    return out
+    a_l = a.unsqueeze(-1)
+    c_bar = a_l * centers["left"].expand_as(f) + (1.0 - a_l) * centers["right"].expand_as(f)  # (T, 3)
+    n_res = n - torch.linalg.cross(c_bar, f, dim=-1)
+    return {"left": (a_l * f, a_l * n_res), "right": ((1.0 - a_l) * f, (1.0 - a_l) * n_res)}
 
 
 # ---------------------------------------------------------------------- margins

@@ -171,6 +171,17 @@ def test_static_standing_wrench_and_split(swing, tree, soles, swing_motion):
     # statics has no yaw moment about any vertical axis
     for s in SIDES:
         assert abs(float(feet[s][1][0, 2])) < 1e-9
+    # flat feet carry the tilting moment with their vertical forces: each ankle's roll / pitch moment is only
+    # its share of m g times the COM's perpendicular offset from the segment between the sole centres (closed form)
+    d = l_xy - r_xy
+    foot_pt = r_xy + s_ref * d
+    perp = float(np.linalg.norm(com[0, :2].numpy() - foot_pt))
+    for s, share in (("left", s_ref), ("right", 1.0 - s_ref)):
+        moment_xy = float(feet[s][1][0, :2].norm())
+        assert moment_xy == pytest.approx(share * mg * perp, rel=1e-4, abs=1e-6), (s, moment_xy, share * mg * perp)
+        # never more than a copy of the total wrench with the CoP at the ZMP would put on the ankle
+        c_xy = (l_xy if s == "left" else r_xy)
+        assert moment_xy <= share * mg * float(np.linalg.norm(com[0, :2].numpy() - c_xy)) + 1e-9
 
 
 def test_foot_split_and_smooth_clamp():

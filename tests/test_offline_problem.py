@@ -235,3 +235,37 @@ def test_violation_times_name_the_family_and_the_worst_times(setup):
     found = violation_times(prob, prob.warm_start(1.6), 200.0, zmp_fn=lambda q, qd, qdd: zmp(tree, q, qd, qdd), capsule_fn=pairs, max_new=5)
     assert "sole" in found and 1 <= len(found["sole"]) <= 5
     assert all(0.0 <= t <= prob.spline.duration for v in found.values() for t in v)
+
+
+def test_torque_rows_screened_at_the_warm_start_and_added_where_violated(swing_model, setup):
+    """Torque rows start with the joints loaded at the warm start; the dense check names every other violated joint."""
+    import logging
+
+    from swingopt.stages.offline.stage import screen_torque_rows
+    from swingopt.stages.offline.verify import violated_rows
+
+    *_, keys, soles, _ = setup
+    off = OfflineConf(grid_rate_hz=2.0, torque_limit_fraction=0.8, torque_screen=0.25)
+    prob, _, _ = build_problem(swing_model, keys, soles, off)
+    x = prob.restore_soles(prob.warm_start(1.6))
+    fn, labels = prob.extra_families["torque"]
+    limit = 0.8 * np.asarray(prob.km.limits.effort, float)
+    with torch.no_grad():
+        use = ((limit - fn(*prob.grid_state(prob.unpack(x)[0])).numpy()) / limit).max(0)
+    screen_torque_rows(prob, x, off, logging.getLogger("test"))
+    rows = prob.active_rows["torque"]
+    assert 0 < len(rows) < len(labels)
+    assert set(rows.tolist()) == set(np.flatnonzero(use >= 0.25).tolist())
+    fam = prob.extra(prob.unpack(x)[0], "torque")
+    assert len(fam.values) == len(rows) * len(prob.grid) and fam.labels[: len(rows)] == [labels[i] for i in rows]
+    # a limit of 2 % of the peak torque: every joint left out that exceeds it on the dense grid is named
+    off2 = OfflineConf(grid_rate_hz=2.0, torque_limit_fraction=0.02)
+    prob2, _, _ = build_problem(swing_model, keys, soles, off2)
+    prob2.active_rows["torque"] = np.array([0])
+    s = __import__("swingopt.stages.offline.verify", fromlist=["x"]).dense_samples(prob2, x, 100.0)
+    with torch.no_grad():
+        dense = prob2.extra_families["torque"][0](s.q, s.qd, s.qdd).numpy().min(0)
+    from swingopt.stages.offline.verify import EXTRA_TOL
+
+    expected = sorted(set(np.flatnonzero(dense < -0.5 * EXTRA_TOL["torque"]).tolist()) - {0})
+    assert violated_rows(prob2, x, 100.0) == {"torque": expected} and len(expected) > 5

@@ -8,3 +8,4 @@ preset: extended
 torque_limit_fraction: 0.8   # |tau_j| <= 0.8 x the figures' peak torque, from inverse dynamics
 friction_mu: 0.5             # below the validation floor's 0.8
 yaw_moment: true             # |n_z| <= mu f_z rho per sole
+refine_solver: casadi_ipopt  # warm-started from the previous primal-dual point: SNOPT's QPs stalled on the dense torque / yaw rows

@@ -18,6 +18,7 @@ zmp: true
 collision: true
 # beyond the paper (conf/offline/extended.yaml switches them on)
 torque_limit_fraction: null
+torque_screen: 0.25       # torque rows start with the joints above 25 % of their limit; the exchange adds the others
 friction_mu: null
 yaw_moment: false
 solver: casadi_ipopt      # chosen by measurement: docs/solver_choice.md

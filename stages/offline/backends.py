@@ -86,6 +86,7 @@ class _SparseNLP:
             xp[-1] = np.clip(x_check[-1] + 0.05 * rng.standard_normal(), lo, hi)
             points.append(xp)
         eq_mask, in_mask, in_vals, jn0 = None, None, [], None
+        eq0, ineq0 = _Cache(problem).get(x_check)
         for xp in points:
             eq, ineq = _Cache(problem).get(xp)
             vn, jn = self._nonlinear(ineq)
@@ -96,6 +97,10 @@ class _SparseNLP:
         # Two-sided bands: rows i, j with c_j = S - c_i (S constant) become one row 0 <= c_i <= S.
         self.in_keep, self.in_hi = _ranged_rows(jn0, in_vals)
         self.eq_mask, self.in_mask = eq_mask, in_mask[self.in_keep]
+        # row keys (family, grid time, label): map multipliers between re-solves whose grids differ
+        in_keys = [(f.name, round(float(t), 9), lab) for f in ineq0 if f.name not in LINEAR_FAMILIES for t, lab in zip(f.times, f.labels)]
+        self.row_keys = ([("hit_pose", float("nan"), lab) for lab in eq0.labels] + [in_keys[i] for i in self.in_keep]
+                         + [("linear", float("nan"), str(i)) for i in range(len(keep))])
         self.nnz = int(eq_mask.sum() + self.in_mask.sum() + self.a_lin.nnz)
         self.n_rows = eq_mask.shape[0] + len(self.in_keep) + len(keep)
         log.info("sparse NLP: %d variables, %d rows (%d hit, %d nonlinear, %d linear), %d Jacobian non-zeros (%.1f %%)",
@@ -378,8 +383,13 @@ def _casadi_function(name: str, fn: Callable, n: int, m: int, mask: np.ndarray):
 
 
 def solve_swing_casadi_ipopt(problem: SwingProblem, x0: np.ndarray, max_iterations: int = 200, tolerance: float = 1e-6,
-                             progress_every: int = 10, options: dict | None = None) -> SolveResult:
-    """IPOPT (interior point, L-BFGS Hessian, MUMPS) through CasADi's ``nlpsol`` with Python callbacks."""
+                             progress_every: int = 10, options: dict | None = None, warm: dict | None = None) -> SolveResult:
+    """IPOPT (interior point, L-BFGS Hessian, MUMPS) through CasADi's ``nlpsol`` with Python callbacks.
+
+    ``warm``: the :attr:`SolveResult.duals` of a previous solve of the same problem on another
+    grid. Its multipliers are mapped onto this problem's rows by key (rows new to this grid
+    start at 0) and IPOPT starts from them (``warm_start_init_point``, small ``mu_init``).
+    """
     import casadi as ca
 
     t0 = time.perf_counter()
@@ -410,13 +420,30 @@ def solve_swing_casadi_ipopt(problem: SwingProblem, x0: np.ndarray, max_iteratio
     lbx[-1], ubx[-1] = nlp.t_bounds
     lbg = np.r_[np.zeros(n_eq + n_in), nlp.lin_lo]
     ubg = np.r_[np.zeros(n_eq), nlp.in_hi, nlp.lin_hi]
-    sol = solver(x0=np.asarray(x0, float), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+    args = {"x0": np.asarray(x0, float), "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
+    if warm is not None:
+        old = dict(zip(map(_key_id, warm["keys"]), warm["lam_g"]))
+        args["lam_g0"] = np.array([old.get(_key_id(k), 0.0) for k in nlp.row_keys])
+        args["lam_x0"] = np.asarray(warm["lam_x"], float)
+    sol = solver(**args)
     wall = time.perf_counter() - t0
     stats = solver.stats()
     x = np.asarray(sol["x"], float).reshape(-1)
     nlp.report(x, "final")
+    duals = {"keys": nlp.row_keys, "lam_g": np.asarray(sol["lam_g"], float).reshape(-1), "lam_x": np.asarray(sol["lam_x"], float).reshape(-1)}
     return SolveResult(x, bool(stats["success"]), f"IPOPT (casadi) {stats['return_status']}", int(stats["iter_count"]),
-                       wall, nlp.n_fun, nlp.cache.n_jac, nlp.fun_time, nlp.cache.jac_time, nlp.history)
+                       wall, nlp.n_fun, nlp.cache.n_jac, nlp.fun_time, nlp.cache.jac_time, nlp.history, duals)
+
+
+def _key_id(key: tuple) -> tuple:
+    """A hashable row key with NaN times made comparable."""
+    name, t, label = key
+    return (name, None if t != t else t, label)
+
+
+#: IPOPT options for a re-solve that starts from the previous solve's primal and dual point.
+IPOPT_WARM_START = {"warm_start_init_point": "yes", "mu_init": 1e-6, "warm_start_bound_push": 1e-9,
+                    "warm_start_slack_bound_push": 1e-9, "warm_start_mult_bound_push": 1e-9}
 
 
 BACKENDS: dict[str, Callable[..., SolveResult]] = {

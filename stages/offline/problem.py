@@ -133,6 +133,7 @@ class SwingProblem:
         self.edge_offsets = (self.edge_normals * hull).sum(1)
         self.zmp_fn, self.capsule_fn, self.pair_names = zmp_fn, capsule_fn, pair_names or []
         self.extra_families = dict(extra_families or {})
+        self.active_rows: dict[str, np.ndarray] = {}  # family beyond the paper -> the rows (labels) constrained; absent: all
 
         n_grid = int(np.ceil(settings.duration * settings.grid_rate_hz)) + 1
         self.set_grid(torch.linspace(0.0, settings.duration, n_grid, dtype=DT))
@@ -370,9 +371,22 @@ class SwingProblem:
         t = times.numpy()
         return FamilyEval("collision", dist.reshape(-1).numpy(), jac.reshape(-1, self.n_x).numpy(), np.repeat(t, dist.shape[1]), self.pair_names * len(t))
 
-    def extra(self, z: torch.Tensor, name: str) -> FamilyEval:
-        """One of the families beyond the paper: margins (T, r) >= 0 at every grid time."""
+    def extra_rows(self, name: str) -> tuple[Callable, list[str]]:
+        """The margin function and labels of a family beyond the paper, restricted to its active rows.
+
+        The exchange loop of the offline stage starts the wide families (joint torques: one
+        row per joint and time, each a backward pass) with the rows that matter and adds
+        the rows that the dense-grid check finds violated (:attr:`active_rows`)."""
         fn, labels = self.extra_families[name]
+        rows = self.active_rows.get(name)
+        if rows is None:
+            return fn, list(labels)
+        idx = torch.as_tensor(np.asarray(rows, int))
+        return (lambda q, qd, qdd: fn(q, qd, qdd)[:, idx]), [labels[i] for i in rows]
+
+    def extra(self, z: torch.Tensor, name: str) -> FamilyEval:
+        """One of the families beyond the paper: margins (T, r) >= 0 at every grid time (its active rows)."""
+        fn, labels = self.extra_rows(name)
         val, jac = self._per_sample(fn, z, (0, 1, 2), name)
         t = self.family_grid(name)[0].numpy()
         return FamilyEval(name, val.reshape(-1).numpy(), jac.reshape(-1, self.n_x).numpy(), np.repeat(t, val.shape[1]), list(labels) * len(t))
@@ -385,7 +399,7 @@ class SwingProblem:
             fams.append(self.zmp(z))
         if self.s.use_collision and self.capsule_fn is not None:
             fams.append(self.collision(z))
-        fams += [self.extra(z, name) for name in self.extra_families]
+        fams += [self.extra(z, name) for name in self.extra_families if len(self.extra_rows(name)[1])]
         return fams
 
     def sole_residuals(self, x) -> tuple[np.ndarray, np.ndarray]:
@@ -435,8 +449,10 @@ class SwingProblem:
                 out.append((p @ self.edge_normals.T - self.edge_offsets - self.s.zmp_margin).reshape(-1).numpy())
             if self.s.use_collision and self.capsule_fn is not None:
                 out.append((self.capsule_fn(self.grid_state(z, "collision")[0]) - self.s.collision_margin).reshape(-1).numpy())
-            for name, (fn, _) in self.extra_families.items():
-                out.append(fn(*self.grid_state(z, name)).reshape(-1).numpy())
+            for name in self.extra_families:
+                fn, labels = self.extra_rows(name)
+                if labels:
+                    out.append(fn(*self.grid_state(z, name)).reshape(-1).numpy())
         return np.concatenate(out)
 
     def objective_value(self, x) -> float:

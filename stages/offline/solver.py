@@ -35,6 +35,8 @@ class SolveResult:
         n_fun, n_jac: objective / constraint-Jacobian evaluations.
         fun_time_s, jac_time_s: time spent in them [s].
         history: per-iteration (iteration, objective, speed [m/s], worst violation).
+        duals: the solver's multipliers where it gives them (IPOPT via CasADi), for a warm
+            start of the next exchange re-solve: ``{"keys": row keys, "lam_g": (m,), "lam_x": (n_x,)}``.
     """
 
     x: np.ndarray
@@ -47,6 +49,7 @@ class SolveResult:
     fun_time_s: float = 0.0
     jac_time_s: float = 0.0
     history: list[tuple[int, float, float, float]] = field(default_factory=list)
+    duals: dict | None = None
 
 
 class _Cache:

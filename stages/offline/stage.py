@@ -30,7 +30,7 @@ from swingopt.stages.keypose import SUPPORT_SCHEMA
 from swingopt.stages.offline.problem import ProblemSettings, SwingProblem
 from swingopt.stages.offline.solver import SolveResult
 from swingopt.stages.offline.speed_bound import speed_bound
-from swingopt.stages.offline.verify import FamilyMargin, dense_samples, verify, violation_times
+from swingopt.stages.offline.verify import FamilyMargin, dense_samples, verify, violated_rows, violation_times
 from swingopt.stages.scene import scene_message, tf_message
 
 PAPER = {"hit_time_s": 1.596, "peak_speed_m_s": 14.6, "speed_at_hit_m_s": 14.6}
@@ -137,13 +137,15 @@ def solve_offline(prob: SwingProblem, off: OfflineConf, log, zmp_fn=None, capsul
     """Warm start, restore the soles, solve each band of the schedule ending at the configured band, then
     refine: add the times where the dense grid shows a violation to the optimisation grid and re-solve
     (at most ``off.refinements`` times)."""
-    from swingopt.stages.offline.backends import BACKENDS, optimality_options
+    from swingopt.stages.offline.backends import BACKENDS, IPOPT_WARM_START, optimality_options
 
     solve, refine = BACKENDS[off.solver], BACKENDS[off.refine_solver]
     refine_opts = optimality_options(off.refine_solver, off.refine_optimality_tolerance)
     x = prob.warm_start(off.hit_time_init_s)
     if off.soles:
         x = prob.restore_soles(x)
+    if "torque" in prob.extra_families and off.torque_screen is not None:
+        screen_torque_rows(prob, x, off, log)
     results = []
     bands = [b for b in off.band_schedule if b > off.sole_band_m] + [off.sole_band_m] if off.soles else [off.sole_band_m]
     for k, band in enumerate(bands, 1):
@@ -159,16 +161,40 @@ def solve_offline(prob: SwingProblem, off: OfflineConf, log, zmp_fn=None, capsul
     for r in range(off.refinements):
         found = violation_times(prob, x, off.verify_rate_hz, zmp_fn=zmp_fn if off.zmp else None, capsule_fn=capsule_fn if off.collision else None,
                                 max_sole_drift_m=off.max_sole_drift_m, max_sole_drift_rad=off.max_sole_drift_rad, trigger=off.refine_trigger)
-        if not found:
+        rows = violated_rows(prob, x, off.verify_rate_hz, trigger=off.refine_trigger)
+        if not found and not rows:
             break
         added = {fam: prob.refine_grid(times, fam) for fam, times in found.items()}
+        for fam, new in rows.items():
+            prob.active_rows[fam] = np.array(sorted(set(prob.active_rows[fam].tolist()) | set(new)), int)
+            log.info("offline: refinement %d: %s rows added where the %.0f Hz check found violations: %s", r + 1, fam, off.verify_rate_hz,
+                     ", ".join(prob.extra_families[fam][1][i] for i in new))
         log.info("offline: refinement %d: the %.0f Hz check found violations; grid times added per family: %s (%d distinct times now)",
-                 r + 1, off.verify_rate_hz, ", ".join(f"{k} +{v}" for k, v in added.items()), prob.grid_size())
-        res = refine(prob, x, max_iterations=off.max_iterations, tolerance=off.tolerance, progress_every=10, **refine_opts)
+                 r + 1, off.verify_rate_hz, ", ".join(f"{k} +{v}" for k, v in added.items()) or "none", prob.grid_size())
+        kwargs = dict(refine_opts)
+        if off.refine_solver == "casadi_ipopt" and results[-1].duals is not None:
+            # interior point from the previous primal-dual point (rows new to the grid start at multiplier 0)
+            kwargs = {"options": {**IPOPT_WARM_START, **refine_opts.get("options", {})}, "warm": results[-1].duals}
+        res = refine(prob, x, max_iterations=off.max_iterations, tolerance=off.tolerance, progress_every=10, **kwargs)
         log.info("offline: refinement %d: %s, %d iterations, %d evaluations, %.1f s (%s)", r + 1, res.status, res.iterations, res.n_jac, res.wall_time_s, off.refine_solver)
         results.append(res)
         x = res.x
     return x, results
+
+
+def screen_torque_rows(prob: SwingProblem, x: np.ndarray, off: OfflineConf, log) -> None:
+    """Start the torque family with the joints whose |tau| on the grid at ``x`` exceeds ``off.torque_screen``
+    of their limit (each row costs a backward pass per evaluation); the exchange loop adds the others
+    where the dense-grid check finds them violated."""
+    fn, labels = prob.extra_families["torque"]
+    limit = off.torque_limit_fraction * np.asarray(prob.km.limits.effort, float)
+    with torch.no_grad():
+        margin = fn(*prob.grid_state(prob.unpack(x)[0])).numpy()  # (T, n_joints) limit - |tau|
+    use = (limit - margin).max(0) / limit  # max |tau| / limit per joint
+    rows = np.flatnonzero(use >= off.torque_screen)
+    prob.active_rows["torque"] = rows
+    log.info("offline: torque rows for %d of %d joints (|tau| >= %.2f of the limit at the warm start): %s", len(rows), len(labels),
+             off.torque_screen, ", ".join(labels[i] for i in rows))
 
 
 def margin_table(margins: list[FamilyMargin]) -> str:

@@ -6,7 +6,8 @@ satisfied; for a band it is the band minus the worst drift), where and when it
 happens, the tolerance of the check, and whether it is a hard constraint.
 
 Tolerances (issue "Done when"): joint limits within 1e-6; sole drift <= 0.5 mm and
-<= 1e-3 rad; ZMP margin >= epsilon_b - 1 mm; collision distance >= epsilon_c - 1 mm.
+<= 1e-3 rad; ZMP margin >= epsilon_b - 1 mm; collision distance >= epsilon_c - 1 mm; beyond the
+paper: :data:`EXTRA_TOL`.
 """
 
 from __future__ import annotations
@@ -33,7 +34,10 @@ EXTRA_UNITS = {
     "friction": ("N", "mu f_z minus |f_xy| of the sole"),
     "yaw_moment": ("N m", "mu f_z rho minus |yaw moment| of the sole"),
 }
-EXTRA_TOL = {"torque": 1e-3, "friction": 1e-3, "yaw_moment": 1e-4}
+EXTRA_TOL = {"torque": 0.5, "friction": 1.0, "yaw_moment": 0.05}
+"""Dense-grid tolerances of the families beyond the paper [N m, N, N m]: below 0.5 % of their scales
+(peak torques 100-400 N m, mu f_z ~ 275 N, mu f_z rho ~ 14 N m per sole), relatively tighter than
+the ZMP's 1 mm of a 20 mm margin."""
 
 
 @dataclass(frozen=True)
@@ -133,10 +137,30 @@ def violation_times(problem, x, rate_hz: float = 1000.0, zmp_fn=None, capsule_fn
         if capsule_fn is not None:
             d = capsule_fn(s.q).numpy().min(1) - problem.s.collision_margin
             out["collision"] = _local_worst(t, d + trigger * COLLISION_TOL_M, max_new)
-        for name, (fn, _) in getattr(problem, "extra_families", {}).items():
-            v = fn(s.q, s.qd, s.qdd).numpy().min(1)
-            out[name] = _local_worst(t, v + trigger * EXTRA_TOL.get(name, 0.0), max_new)
+        for name in getattr(problem, "extra_families", {}):
+            fn, labels = problem.extra_rows(name)
+            if labels:
+                v = fn(s.q, s.qd, s.qdd).numpy().min(1)
+                out[name] = _local_worst(t, v + trigger * EXTRA_TOL.get(name, 0.0), max_new)
     return {k: v for k, v in out.items() if len(v)}
+
+
+def violated_rows(problem, x, rate_hz: float = 1000.0, trigger: float = 0.5) -> dict[str, list[int]]:
+    """Rows of the families beyond the paper that are left out of the NLP (:attr:`SwingProblem.active_rows`)
+    but violated on a dense grid by more than ``trigger`` times their tolerance: family -> row indices."""
+    rows = getattr(problem, "active_rows", {})
+    if not rows:
+        return {}
+    s = dense_samples(problem, x, rate_hz)
+    out = {}
+    with torch.no_grad():
+        for name, active in rows.items():
+            fn, _ = problem.extra_families[name]
+            worst = fn(s.q, s.qd, s.qdd).numpy().min(0)  # (r,)
+            bad = [int(i) for i in np.flatnonzero(worst < -trigger * EXTRA_TOL.get(name, 0.0)) if i not in set(active)]
+            if bad:
+                out[name] = bad
+    return out
 
 
 def verify(problem, x, rate_hz: float = 1000.0, zmp_fn=None, capsule_fn=None, max_sole_drift_m: float = SOLE_DRIFT_M,
