@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
 from dataclasses import replace
@@ -172,3 +173,11 @@ def test_stage_writes_the_documented_artefact_and_report(plans, tmp_path):
     assert "validate_strip.png" in art.attachments and art.attachments["validate_strip.png"][:4] == b"\x89PNG"
     html = (run / "report.html").read_text()
     assert "PyBullet validation: failure (slip)" in html and "Robustness" in html and "successes / runs" in html
+    from test_report_browser import _rendered_plots, _run_chromium  # the browser check of the report tests
+
+    n_figures = html.count('class="plotly-graph-div"')
+    assert n_figures >= 10
+    dom = _run_chromium(tmp_path, "--dump-dom", (run / "report.html").resolve().as_uri()).stdout
+    errors = re.search(r'<pre id="js-errors">(.*?)</pre>', dom, re.S)
+    assert errors is not None and errors.group(1).strip() == "", errors.group(1) if errors else dom[:500]
+    assert _rendered_plots(dom) == n_figures
