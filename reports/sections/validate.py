@@ -265,6 +265,19 @@ def ball_html(runs: Sequence[Mapping[str, Any]]) -> str:
             rows += [["min ZMP margin: without / with the ball", f"{_num(_x(sn['min_zmp_margin_m'], 1000), '.1f')} / {_num(_x(sb['min_zmp_margin_m'], 1000), '.1f')} mm"],
                      ["ZMP error max: without / with", f"{_num(_x(sn['zmp_error_max_m'], 1000), '.1f')} / {_num(_x(sb['zmp_error_max_m'], 1000), '.1f')} mm"],
                      ["max slip: without / with", f"{_num(100 * max(sn['max_slip_m'].values()), '.1f')} / {_num(100 * max(sb['max_slip_m'].values()), '.1f')} cm"]]
+            an, ab = sn.get("after_hit"), sb.get("after_hit")
+            if an and ab:
+                w = ab["window_s"]
+                rows += [[f"after the hit ({w[0]:.2f}-{w[1]:.2f} s): max ZMP error without / with",
+                          f"{_num(_x(an['zmp_error_max_m'], 1000), '.1f')} / {_num(_x(ab['zmp_error_max_m'], 1000), '.1f')} mm"],
+                         ["after the hit: min ZMP margin without / with",
+                          f"{_num(_x(an['min_zmp_margin_m'], 1000), '.1f')} / {_num(_x(ab['min_zmp_margin_m'], 1000), '.1f')} mm"],
+                         ["after the hit: sole slip without / with (largest)",
+                          f"{_num(100 * max(an['slip_m'].values()), '.2f')} / {_num(100 * max(ab['slip_m'].values()), '.2f')} cm"],
+                         ["after the hit: root roll/pitch change without / with",
+                          f"{_num(an['root_tilt_change_deg'], '.2f')} / {_num(ab['root_tilt_change_deg'], '.2f')} deg"]]
+            else:
+                rows.append(["after the hit", "a run ended before t_h + 0.3 s: no post-hit comparison"])
     return html_table(["quantity", "value"], rows, cls="data ball")
 
 

@@ -27,6 +27,9 @@ from swingopt.stages.validate.tracking import block_inertias, joint_gains, track
 
 log = logging.getLogger("swingopt")
 
+POST_HIT_S = 0.3
+"""Window after t_h over which the balance with and without the ball is compared [s]."""
+
 DEFAULT_GAINS = {"legs": {"kp": 1500.0, "kd": 10.0}, "ankles": {"kp": 500.0, "kd": 3.0}, "torso": {"kp": 2000.0, "kd": 15.0},
                  "arms": {"frequency_hz": 10.0, "damping_ratio": 1.0}, "head": {"frequency_hz": 5.0, "damping_ratio": 1.0}}
 """Default joint gains (= conf/validate/default.yaml). Leg and torso damping is kept low: with kd = 30 N m s/rad
@@ -59,6 +62,8 @@ class RunSpec:
         ball: optional tennis ball.
         stop_on_failure: end the run ``tail_s`` after the first failure.
         tail_s: see ``stop_on_failure`` [s].
+        min_end_s: the run goes on at least to this swing time [s], failure or not (None: no minimum);
+            the stage sets t_h + ``POST_HIT_S`` for the runs it compares with and without the ball.
         progress_every_s: log a progress line every this many simulated seconds (0: never).
         label: name of the run in log lines.
         collision_scope: ``"all"`` checks every :func:`candidate_pairs` pair; ``"plan"`` only the
@@ -80,6 +85,7 @@ class RunSpec:
     ball: BallSpec | None = None
     stop_on_failure: bool = True
     tail_s: float = 0.1
+    min_end_s: float | None = None
     progress_every_s: float = 0.5
     label: str = "nominal"
     collision_scope: str = "all"
@@ -313,7 +319,7 @@ def simulate(sm: SwingModel, ref: Reference, spec: RunSpec) -> RunResult:
                              "ok" if not monitor.failures else f"{monitor.failures[0].cause} at {monitor.failures[0].time_s:.3f} s")
                     next_log += spec.progress_every_s
                 if spec.stop_on_failure and monitor.failures and stop_at is None:
-                    stop_at = t + spec.tail_s
+                    stop_at = max(t + spec.tail_s, spec.min_end_s if spec.min_end_s is not None else -np.inf)
                 if stop_at is not None and t >= stop_at:
                     break
             sim.step()
@@ -341,6 +347,19 @@ def simulate(sm: SwingModel, ref: Reference, spec: RunSpec) -> RunResult:
         ratio = np.abs(arrays["tau"]) / sim.effort
         zmp_err = np.linalg.norm(arrays["zmp"] - arrays["zmp_ref"], axis=1)
         zmp_err = zmp_err[np.isfinite(zmp_err)] if np.any(np.isfinite(zmp_err)) else np.array([np.nan])  # NaN: no contact
+        post = (arrays["t"] >= ref.hit_time_s) & (arrays["t"] <= ref.hit_time_s + POST_HIT_S)
+        if np.any(post) and arrays["t"][-1] >= ref.hit_time_s + POST_HIT_S - 1e-9:
+            valid = post & np.all(np.isfinite(arrays["zmp"]), axis=1)
+            poly = monitor.poly
+            k_h0 = int(np.flatnonzero(post)[0])
+            summary["after_hit"] = {
+                "window_s": [ref.hit_time_s, ref.hit_time_s + POST_HIT_S],
+                "zmp_error_max_m": float(np.max(np.linalg.norm(arrays["zmp"][valid] - arrays["zmp_ref"][valid], axis=1))) if np.any(valid) else None,
+                "min_zmp_margin_m": float(min(poly.margin(z) for z in arrays["zmp"][valid])) if np.any(valid) else None,
+                "slip_m": {side: float(np.max(np.linalg.norm(arrays["sole_xy"][post, i] - arrays["sole_xy"][k_h0, i], axis=1)))
+                           for i, side in enumerate(SIDES)},
+                "root_tilt_change_deg": float(np.degrees(np.max(np.abs(arrays["q"][post, 3:5] - arrays["q"][k_h0, 3:5])))),
+            }
         summary.update({
             "simulated_s": float(arrays["t"][-1]), "min_zmp_margin_m": float(monitor.min_zmp_margin),
             "min_zmp_margin_time_s": monitor.min_zmp_margin_time,

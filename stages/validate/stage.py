@@ -25,7 +25,7 @@ from swingopt.stages.validate import robustness
 from swingopt.stages.validate.ball import BallSpec
 from swingopt.stages.validate.measure import FailureLimits
 from swingopt.stages.validate.reference import build_reference, sole_poses
-from swingopt.stages.validate.run import RunResult, RunSpec, simulate
+from swingopt.stages.validate.run import POST_HIT_S, RunResult, RunSpec, simulate
 from swingopt.stages.validate.simulation import SimSettings
 from swingopt.stages.validate.stabiliser import StabiliserGains
 
@@ -109,11 +109,13 @@ class ValidateStage(Stage):
         ref = build_reference(sm, spline, sole_poses(support, sm), rate_hz=1 / v.time_step_s, time_scale=v.time_scale)
         ctx.log.info("validate: plan t_h = %.3f s, t_f = %.2f s (time scale %.2f), %.2f m/s at t_h planned",
                      ref.hit_time_s, ref.duration_s, v.time_scale, float(ref.normal_speed[ref.index(ref.hit_time_s)]))
-        nominal = simulate(sm, ref, run_spec(v))
+        # with the ball compared, the nominal and ball runs both go on to t_h + POST_HIT_S whatever fails first
+        min_end = ref.hit_time_s + POST_HIT_S if "ball" in v.variants else None
+        nominal = simulate(sm, ref, replace(run_spec(v), min_end_s=min_end))
         self._log(ctx, nominal)
         runs = [(nominal, "nominal")]
         for name in v.variants:
-            res = simulate(sm, ref, variant_spec(v, name))
+            res = simulate(sm, ref, replace(variant_spec(v, name), min_end_s=min_end if name == "ball" else None))
             self._log(ctx, res)
             runs.append((res, "variant"))
         rob = None
