@@ -160,6 +160,7 @@ class ValidateLimitsConf:
     zmp_tolerance_m: float = 0.005
     max_saturation_s: float = 0.05
     velocity_tolerance: float = 0.10
+    max_overspeed_s: float = 0.02
     max_racket_error_m: float = 0.05
     max_speed_error: float = 0.05
     lift_threshold_m: float = 0.002

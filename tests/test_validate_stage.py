@@ -106,6 +106,25 @@ def test_gentle_plan_succeeds_and_tracks_the_racket(gentle):
     assert s["simulated_s"] == pytest.approx(ref.duration_s + 0.5, abs=1.5e-3)  # the whole swing and the hold
 
 
+def test_the_ball_rebounds_off_the_racket_between_the_free_and_the_clamped_racket(gentle):
+    """Ball (57 g, e = 0.75) at 10 m/s onto the nearly still racket face at t_h: it leaves along the face normal with
+    a normal speed ratio between a free racket's, (e M - m) / (M + m) with M = 0.3 kg, and a clamped racket's, e."""
+    from swingopt.stages.validate.ball import BallSpec
+
+    sm, ref = gentle
+    res = simulate(sm, ref, RunSpec(ball=BallSpec(), min_end_s=ref.hit_time_s + 0.3, **QUIET))
+    b, n = res.ball, ref.normal[ref.index(ref.hit_time_s)]
+    assert res.verdict.success, res.verdict
+    assert b["hit"] and abs(b["touched_at_s"] - ref.hit_time_s) < 0.005
+    v_in, v_out = np.array(b["incoming_velocity_m_s"]), np.array(b["exit_velocity_m_s"])
+    ratio = -(v_out @ n) / (v_in @ n)
+    m, big_m, e = 0.057, 0.3, 0.75
+    assert (e * big_m - m) / (big_m + m) < ratio < e, ratio
+    assert np.dot(b["exit_direction"], n) > 0.99
+    after = res.summary["after_hit"]
+    assert max(after["slip_m"].values()) < 1e-3 and after["min_zmp_margin_m"] > 0.02
+
+
 def test_runs_are_identical_bit_for_bit(gentle):
     sm, ref = gentle
     spec = RunSpec(settle_s=0.1, hold_s=0.0, **QUIET)

@@ -34,6 +34,7 @@ limits:                     # failure thresholds (stages/validate/measure.py)
   zmp_tolerance_m: 0.005
   max_saturation_s: 0.05
   velocity_tolerance: 0.10
+  max_overspeed_s: 0.02
   max_racket_error_m: 0.05
   max_speed_error: 0.05
   lift_threshold_m: 0.002

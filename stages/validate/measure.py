@@ -14,7 +14,8 @@ validate.mcap. Failure causes (machine-readable :attr:`Verdict.cause`):
 ``zmp_outside``        the measured ZMP left the planned support polygon by more than ``zmp_tolerance_m``
                        (edge margin min_e (c_e - n_e . p): inside, the distance to the boundary)
 ``torque_saturation``  a joint's torque was clipped at its peak torque for longer than ``max_saturation_s``
-``velocity_limit``     a joint moved faster than its velocity limit x (1 + ``velocity_tolerance``)
+``velocity_limit``     a joint moved faster than its velocity limit x (1 + ``velocity_tolerance``) for longer
+                       than ``max_overspeed_s`` (a ball impact back-drives the wrist for a few ms: not a failure)
 ``racket_error``       sweet-spot position error at t_h above ``max_racket_error_m``
 ``speed_error``        normal speed at t_h off the plan by more than ``max_speed_error`` (fraction of
                        max(planned speed, 1 m/s): a slow plan is judged in absolute terms)
@@ -48,6 +49,7 @@ class FailureLimits:
     zmp_tolerance_m: float = 0.005
     max_saturation_s: float = 0.05
     velocity_tolerance: float = 0.10
+    max_overspeed_s: float = 0.02
     max_racket_error_m: float = 0.05
     max_speed_error: float = 0.05
     lift_threshold_m: float = 0.002
@@ -114,6 +116,7 @@ class Monitor:
         self.lim, self.hull, self.effort, self.velocity, self.names, self.dt = limits, hull, effort, velocity, joint_names, dt
         self.failures: list[Failure] = []
         self.saturated_for = np.zeros(len(effort))
+        self.overspeed_for = np.zeros(len(effort))
         self.self_contacts: list[dict] = []
         self.non_sole_contacts: list[dict] = []
         self._seen_pairs: set = set()
@@ -161,9 +164,11 @@ class Monitor:
         if self.saturated_for[j] > lim.max_saturation_s:
             self._fail("torque_saturation", t, f"{self.names[j]} at its peak torque {self.effort[j]:.0f} N m for more than {lim.max_saturation_s * 1000:.0f} ms")
         over = np.abs(qd) / self.velocity
-        j = int(np.argmax(over))
-        if over[j] > 1 + lim.velocity_tolerance:
-            self._fail("velocity_limit", t, f"{self.names[j]} at {abs(qd[j]):.2f} rad/s, limit {self.velocity[j]:.1f} rad/s")
+        self.overspeed_for = np.where(over > 1 + lim.velocity_tolerance, self.overspeed_for + self.dt, 0.0)
+        j = int(np.argmax(self.overspeed_for))
+        if self.overspeed_for[j] > lim.max_overspeed_s:
+            self._fail("velocity_limit", t, f"{self.names[j]} at {abs(qd[j]):.2f} rad/s for more than {lim.max_overspeed_s * 1000:.0f} ms, "
+                                            f"limit {self.velocity[j]:.1f} rad/s")
 
     def check_hit(self, t_h: float, position_error_m: float, speed: float, speed_ref: float) -> None:
         """End-of-swing checks at t_h: racket position and normal speed against the plan."""
