@@ -170,6 +170,16 @@ class Monitor:
             self._fail("velocity_limit", t, f"{self.names[j]} at {abs(qd[j]):.2f} rad/s for more than {lim.max_overspeed_s * 1000:.0f} ms, "
                                             f"limit {self.velocity[j]:.1f} rad/s")
 
+    def check_standing(self, t: float, *, root_z: float, root_z_ref: float, tilt_deg: float, contacts, sole_links: dict) -> None:
+        """Fall and non-sole contact checks while standing before the swing (``t`` < 0 [s])."""
+        lim, feet = self.lim, set(sole_links.values())
+        if root_z < root_z_ref - lim.fall_height_drop_m or tilt_deg > lim.fall_tilt_deg:
+            self._fail("fall", t, f"fell while standing in the initial pose before the swing (root {root_z_ref - root_z:.3f} m low, "
+                                  f"tilted {tilt_deg:.1f} deg)")
+        for c in contacts:
+            if c.other == "floor" and c.link not in feet:
+                self._fail("non_sole_contact", t, f"{c.link} touches the floor while standing before the swing")
+
     def check_hit(self, t_h: float, position_error_m: float, speed: float, speed_ref: float) -> None:
         """End-of-swing checks at t_h: racket position and normal speed against the plan."""
         if position_error_m > self.lim.max_racket_error_m:

@@ -283,6 +283,9 @@ def simulate(sm: SwingModel, ref: Reference, spec: RunSpec) -> RunResult:
             if launch is not None and not ball_info["launched"] and swing and t >= launch.time_s - 1e-12:
                 ball.launch(launch)
                 ball_info["launched"] = True
+            if not swing:
+                tilt = float(np.degrees(np.arccos(np.clip(root_rot[:, 2] @ ref.root_z_axis[0], -1, 1))))
+                monitor.check_standing(t, root_z=root_pos[2], root_z_ref=ref.q[0, 2], tilt_deg=tilt, contacts=contacts, sole_links=feet)
             if swing:
                 st = p.getLinkState(sim.body, ss_link, computeLinkVelocity=1, computeForwardKinematics=1, physicsClientId=sim.cid)
                 ss_rot = quat_to_matrix(st[5])
