@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import base64
 import html
-from collections.abc import Sequence
+import math
+from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any
 
 from swingopt.reports.sections import Section
@@ -152,3 +153,35 @@ def render_generic(art: Artefact) -> Section:
     if meta:
         body += f"<h3>Metadata</h3>{meta}"
     return Section(stage=art.stage, title=f"Stage: {art.stage}", html=body)
+
+
+MALFORMED = (KeyError, TypeError, ValueError, IndexError, AttributeError)
+"""What a message that does not follow its schema raises when a renderer reads it."""
+DASH = "–"
+"""Cell text for a missing or non-finite figure."""
+
+
+def num(value: Any, fmt: str = ".3f", unit: str = "") -> str:
+    """Format a finite number (``–`` for None or a non-number), with an optional unit."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        return DASH
+    if not math.isfinite(v):
+        return DASH
+    return f"{v:{fmt}}" + (f" {unit}" if unit else "")
+
+
+def missing_note(topic: str) -> str:
+    """A note that a channel is missing or empty."""
+    return f'<p class="note">channel <code>{esc(topic)}</code> is missing or empty</p>'
+
+
+def guarded(topic: str, fn: Callable[[], str], schema: str) -> str:
+    """Run one part's renderer; a malformed message gives a note naming the ``schema`` instead of an exception."""
+    try:
+        return fn()
+    except MALFORMED as e:
+        return (f'<p class="note malformed">channel <code>{esc(topic)}</code> does not follow the {esc(schema)} schema '
+                f"({esc(type(e).__name__)}: {esc(e)}); part left out</p>")
+

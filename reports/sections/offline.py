@@ -22,7 +22,6 @@ generic section.
 from __future__ import annotations
 
 import json
-import math
 from collections.abc import Callable, Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
@@ -30,7 +29,7 @@ import numpy as np
 
 from swingopt.reports import figures
 from swingopt.reports.sections import Section, register
-from swingopt.reports.sections.generic import esc, fmt_sci, html_table, image_gallery, render_generic
+from swingopt.reports.sections.generic import DASH, MALFORMED, guarded, missing_note as _missing, num as _num, esc, fmt_sci, html_table, image_gallery, render_generic
 
 if TYPE_CHECKING:
     from swingopt.pipeline.artefacts import Artefact
@@ -50,8 +49,6 @@ PAPER: dict[str, float] = {"hit_time_s": 1.596, "peak_speed_m_s": 14.6}
 """The paper's figures, used where the summary carries none."""
 SUMMARY_KEYS = ("hit_time_s", "speed_at_hit_m_s", "peak_speed_m_s")
 """Keys a summary must have to count as an offline summary."""
-MALFORMED = (KeyError, TypeError, ValueError, IndexError, AttributeError)
-DASH = "–"
 
 STYLE = (
     "<style>"
@@ -64,6 +61,11 @@ STYLE = (
 # --------------------------------------------------------------------------- small helpers
 
 
+def _guarded(topic: str, fn: Callable[[], str]) -> str:
+    """Run one part's renderer; a malformed message gives a note instead of an exception."""
+    return guarded(topic, fn, "offline")
+
+
 def _first(art: Artefact, topic: str) -> dict | None:
     """The first message of ``topic``, or None when the topic is absent or empty."""
     if topic not in art.channels:
@@ -72,28 +74,10 @@ def _first(art: Artefact, topic: str) -> dict | None:
     return msgs[0][1] if msgs else None
 
 
-def _missing(topic: str) -> str:
-    return f'<p class="note">channel <code>{esc(topic)}</code> is missing or empty</p>'
 
 
-def _guarded(topic: str, fn: Callable[[], str]) -> str:
-    """Run one part's renderer; a malformed message gives a note instead of an exception."""
-    try:
-        return fn()
-    except MALFORMED as e:
-        return (f'<p class="note malformed">channel <code>{esc(topic)}</code> does not follow the offline schema '
-                f"({esc(type(e).__name__)}: {esc(e)}); part left out</p>")
 
 
-def _num(value: Any, fmt: str = ".3f", unit: str = "") -> str:
-    """Format a finite number (``–`` for None or a non-number), with an optional unit."""
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        return DASH
-    if not math.isfinite(v):
-        return DASH
-    return f"{v:{fmt}}" + (f" {unit}" if unit else "")
 
 
 def _diff(ours: Any, paper: Any, fmt: str) -> str:

@@ -20,7 +20,6 @@ A missing or malformed channel gives a note instead of an exception.
 from __future__ import annotations
 
 import base64
-import math
 from collections.abc import Callable, Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
@@ -29,7 +28,7 @@ import plotly.graph_objects as go
 
 from swingopt.reports import figures
 from swingopt.reports.sections import Section, register
-from swingopt.reports.sections.generic import esc, html_table, image_gallery, render_generic
+from swingopt.reports.sections.generic import DASH, guarded, missing_note as _missing, num as _num, esc, html_table, image_gallery, render_generic
 
 if TYPE_CHECKING:
     from swingopt.pipeline.artefacts import Artefact
@@ -44,10 +43,12 @@ SUPPORT_TOPIC = "/validate/support"
 STRIP_PNG = "validate_strip.png"
 GIF = "validate.gif"
 ARM_JOINTS = tuple(f"RARM_JOINT{i}" for i in range(8))
-MALFORMED = (KeyError, TypeError, ValueError, IndexError, AttributeError)
-DASH = "–"
 STYLE = ("<style>.verdict-ok { color: #1e7b34; font-weight: 700; } .verdict-bad { color: #8a1c12; font-weight: 700; }"
          "table.robustness tr.failed td { background: var(--bad); }</style>")
+
+def _guarded(topic: str, fn: Callable[[], str]) -> str:
+    """Run one part's renderer; a malformed message gives a note instead of an exception."""
+    return guarded(topic, fn, "validate")
 
 
 def _first(art: Artefact, topic: str) -> dict | None:
@@ -61,26 +62,10 @@ def _all(art: Artefact, topic: str) -> list[dict]:
     return [m for _, m in art.messages(topic)] if topic in art.channels else []
 
 
-def _missing(topic: str) -> str:
-    return f'<p class="note">channel <code>{esc(topic)}</code> is missing or empty</p>'
 
 
-def _guarded(topic: str, fn: Callable[[], str]) -> str:
-    try:
-        return fn()
-    except MALFORMED as e:
-        return (f'<p class="note malformed">channel <code>{esc(topic)}</code> does not follow the validate schema '
-                f"({esc(type(e).__name__)}: {esc(e)}); part left out</p>")
 
 
-def _num(value: Any, fmt: str = ".3f", unit: str = "") -> str:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        return DASH
-    if not math.isfinite(v):
-        return DASH
-    return f"{v:{fmt}}" + (f" {unit}" if unit else "")
 
 
 def _x(value: Any, factor: float) -> float | None:
