@@ -9,7 +9,7 @@ defaults:
   - experiment: null
 
 # Stages to run; the stages they need are added automatically.
-# Implemented: model, keypose, offline (offline takes minutes: run it with stages=[offline]), validate (PyBullet).
+# Implemented: model, keypose, offline (about a minute: stages=[offline]), validate (PyBullet: stages=[validate]).
 stages: [model, keypose]
 # Recompute stages even when their artefact in the run dir is up to date.
 force: false
