@@ -32,6 +32,17 @@ collision_pairs:
   - [RARM_LINK7, CHEST_LINK2]
   - [RACKET, CHEST_LINK2]
   - [RACKET, BODY]
+  # beyond the paper's pairs: the racket arm passes the held left arm in the follow-through
+  # (an optimum without these pairs went 10 cm through LARM_LINK3 / LARM_LINK4), and the
+  # upper arm can reach the chest
+  - [RARM_LINK5, LARM_LINK3]
+  - [RARM_LINK6, LARM_LINK3]
+  - [RARM_LINK7, LARM_LINK3]
+  - [RARM_LINK6, LARM_LINK4]
+  - [RARM_LINK7, LARM_LINK4]
+  - [RARM_LINK7, LARM_LINK5]
+  - [RACKET, LARM_LINK4]
+  - [RARM_LINK3, CHEST_LINK2]
 groups:
   head: [HEAD_JOINT0, HEAD_JOINT1]
   torso: [CHEST_JOINT0, CHEST_JOINT1, CHEST_JOINT2]
