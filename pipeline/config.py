@@ -109,6 +109,7 @@ class OfflineConf:
     soles: bool = True  # Eq. 11 (off: a plan with the feet constraint removed, e.g. to show the validator says no)
     zmp: bool = True
     collision: bool = True
+    collision_geometry: str = "capsules"  # Eq. 13 distance: capsules (inside each link's main box) | boxes (the URDF boxes PyBullet collides; docs/offline.md)
     torque_limit_fraction: Optional[float] = None  # beyond the paper: |tau_j| <= fraction * peak torque (null: off)
     torque_screen: Optional[float] = 0.25  # torque rows start for joints with |tau| >= this fraction of the limit at the warm start; the exchange adds the rest (null: all)
     friction_mu: Optional[float] = None  # beyond the paper: friction cone of each sole (null: off)
@@ -334,6 +335,8 @@ def validate(cfg: DictConfig | SwingoptConf) -> SwingoptConf:
         raise ConfigError("offline.band_schedule", list(off.band_schedule), "positive band widths [m]")
     from swingopt.stages.offline.backends_registry import backend_names
 
+    if off.collision_geometry not in ("boxes", "capsules"):
+        raise ConfigError("offline.collision_geometry", off.collision_geometry, ["boxes", "capsules"])
     if off.solver not in backend_names():
         raise ConfigError("offline.solver", off.solver, backend_names())
     if off.refine_solver not in backend_names():

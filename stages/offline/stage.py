@@ -21,6 +21,7 @@ from swingopt.pipeline.config import OfflineConf, SwingoptConf
 from swingopt.pipeline.errors import InfeasibleError, SolverError
 from swingopt.pipeline.foxglove import add_foxglove_channels
 from swingopt.robots.assembly import SWEET_SPOT_FRAME
+from swingopt.robots.box_distance import BoxPairDistances
 from swingopt.robots.collision import PairDistances
 from swingopt.robots.dynamics import RigidBodyTree, center_of_mass, zmp
 from swingopt.robots.loader import SwingModel, build_swing_model
@@ -87,9 +88,11 @@ def extended_families(sm: SwingModel, tree: RigidBodyTree, soles: dict[str, Sole
 
 
 def build_problem(sm: SwingModel, key_q: np.ndarray, soles: dict[str, SolePose], off: OfflineConf) -> tuple[SwingProblem, RigidBodyTree, PairDistances]:
-    """The NLP with full-dynamics ZMP, capsule distances and the switched-on families beyond the paper."""
+    """The NLP with full-dynamics ZMP, pair distances (``off.collision_geometry``: capsules or PyBullet's URDF
+    boxes) and the switched-on families beyond the paper."""
     tree = RigidBodyTree(sm.kinematics, sm.urdf)
-    pairs = PairDistances(sm.kinematics, sm.urdf, list(sm.desc.collision_pairs))
+    geometry = BoxPairDistances if off.collision_geometry == "boxes" else PairDistances
+    pairs = geometry(sm.kinematics, sm.urdf, list(sm.desc.collision_pairs))
     prob = SwingProblem(sm, key_q, soles, problem_settings(off), zmp_fn=lambda q, qd, qdd: zmp(tree, q, qd, qdd),
                         capsule_fn=pairs, pair_names=pairs.names, extra_families=extended_families(sm, tree, soles, off))
     return prob, tree, pairs
@@ -130,7 +133,8 @@ def check_feasible(prob: SwingProblem, off: OfflineConf, pairs: PairDistances) -
         k, j = np.unravel_index(int(np.argmin(d)), d.shape)
         if d[k, j] < off.collision_margin_m:
             raise InfeasibleError("collision", "offline.collision_margin_m", off.collision_margin_m, f"<= {d[k, j]:.4f} m",
-                                  f"the {['initial', 'hitting', 'final'][k]} key pose already has {pairs.names[j]} at {d[k, j]:.4f} m")
+                                  f"the {['initial', 'hitting', 'final'][k]} key pose already has {pairs.names[j]} at {d[k, j]:.4f} m "
+                                  f"({off.collision_geometry} geometry)")
 
 
 def solve_offline(prob: SwingProblem, off: OfflineConf, log, zmp_fn=None, capsule_fn=None) -> tuple[np.ndarray, list[SolveResult]]:

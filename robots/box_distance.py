@@ -1,0 +1,183 @@
+"""Self-collision distances of Eq. 13 between the links' URDF collision boxes, from PyBullet.
+
+The validator (stages/validate/) collides the URDF collision boxes themselves. The
+capsule model of :mod:`swingopt.robots.collision` sits *inside* each link's main box, so
+a plan that keeps the capsules epsilon_c apart can still make the boxes touch (the box
+corners stick out of the capsules by up to ~8 cm on CHEST_LINK2). This module measures
+the geometry PyBullet uses: the signed distance between all collision boxes of the two
+links of a pair (negative when they penetrate), from ``getClosestPoints`` on a private
+DIRECT client with the robot loaded once.
+
+The distance of two convex shapes is stationary in the closest points, so its
+Jacobian follows in closed form:
+
+    d d / d q = n^T (J_{p_A} - J_{p_B}),   J_p = J_v - [p - o]x J_omega,
+
+with n the unit contact normal from B to A (PyBullet's ``contactNormalOnB``), p_A, p_B
+the closest points (fixed in their links for the differentiation) and o the link origin.
+For a link with several boxes the pair distance is the minimum over the returned points
+(a non-smooth min where two boxes are equally close, like any distance of non-convex sets).
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+
+import numpy as np
+import torch
+from scipy.spatial.transform import Rotation
+
+from swingopt.robots.model import RobotModel
+
+DT = torch.float64
+_MOVABLE = (0, 1)  # pybullet.JOINT_REVOLUTE, pybullet.JOINT_PRISMATIC
+
+
+class BoxPairDistances:
+    """Box-box signed distances d(L_i, L_j) for the configured pairs, batched over configurations.
+
+    Same interface as :class:`swingopt.robots.collision.PairDistances`. The PyBullet
+    client is opened on first use, belongs to this object only (no module-level state:
+    joblib workers are reused) and is closed by :meth:`close` or on garbage collection.
+
+    Args:
+        model: kinematics (q = [root xyz (3) [m], root rpy (3) [rad], joints (n_joints) [rad]]).
+        urdf: the URDF text (the assembled swing model's, racket included).
+        pairs: link-name pairs (A, B).
+        query_distance_m: PyBullet's search distance [m]; a pair farther apart than this
+            reports exactly this value (and a zero Jacobian row).
+    """
+
+    def __init__(self, model: RobotModel, urdf: str, pairs: list[tuple[str, str]], query_distance_m: float = 1.0) -> None:
+        self.model, self.urdf = model, urdf
+        self.pairs = [tuple(p) for p in pairs]
+        self.names = [f"{a}-{b}" for a, b in self.pairs]
+        self.query_distance_m = float(query_distance_m)
+        self._cid: int | None = None
+
+    # ------------------------------------------------------------------ client
+    def _connect(self) -> None:
+        import pybullet as p
+
+        self._p = p
+        cid = p.connect(p.DIRECT)
+        self._cid = cid
+        fd, path = tempfile.mkstemp(suffix=".urdf", prefix="swingopt_boxdist_")
+        try:
+            with os.fdopen(fd, "w") as f:
+                f.write(self.urdf)
+            self._body = p.loadURDF(path, flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=cid)
+        finally:
+            os.unlink(path)
+        n = p.getNumJoints(self._body, physicsClientId=cid)
+        link_index, parent, joint_of_link, joint_index = {}, {}, {}, {}
+        for j in range(n):
+            info = p.getJointInfo(self._body, j, physicsClientId=cid)
+            link_index[info[12].decode()] = j
+            parent[j] = info[16]
+            if info[2] in _MOVABLE:
+                joint_index[info[1].decode()] = j
+                joint_of_link[j] = info[1].decode()
+        root = [p.getBodyInfo(self._body, physicsClientId=cid)[0].decode()]
+        for a, b in self.pairs:
+            for link in (a, b):
+                if link not in link_index and link not in root:
+                    raise ValueError(f"collision pair link {link!r} is not a link of the URDF")
+                if link in link_index and not p.getCollisionShapeData(self._body, link_index[link], physicsClientId=cid):
+                    raise ValueError(f"collision pair link {link!r} has no collision shape")
+        self._link = lambda name: link_index.get(name, -1)
+        # only the joints on the paths from the root to the pair links move the pair links
+        needed = set()
+        for a, b in self.pairs:
+            for name in (a, b):
+                j = link_index.get(name, -1)
+                while j >= 0:
+                    if j in joint_of_link:
+                        needed.add(j)
+                    j = parent[j]
+        name_to_q = {name: self.model.index(name) for name in joint_index}  # index in q (root DoF first)
+        self._joints = sorted(needed)
+        self._q_index = np.array([name_to_q[joint_of_link[j]] for j in self._joints], int)
+        self._pair_links = [(self._link(a), self._link(b)) for a, b in self.pairs]
+        dyn = p.getDynamicsInfo(self._body, -1, physicsClientId=cid)
+        self._base_com = np.array(dyn[3])
+        self._base_inertial = Rotation.from_quat(dyn[4])
+
+    def close(self) -> None:
+        """Disconnect the private PyBullet client (idempotent)."""
+        if getattr(self, "_cid", None) is not None:
+            try:
+                self._p.disconnect(physicsClientId=self._cid)
+            except Exception:  # noqa: BLE001 - interpreter shutdown
+                pass
+            self._cid = None
+
+    def __del__(self) -> None:
+        self.close()
+
+    def __getstate__(self) -> dict:
+        state = {k: v for k, v in self.__dict__.items() if k in ("model", "urdf", "pairs", "names", "query_distance_m")}
+        state["_cid"] = None
+        return state
+
+    # ------------------------------------------------------------------ queries
+    def _set(self, q: np.ndarray) -> None:
+        """Put the PyBullet robot in configuration q (n_dof,) (URDF root frame at q[:6])."""
+        p, c = self._p, self._cid
+        rot = Rotation.from_euler("ZYX", [q[5], q[4], q[3]])
+        pos = q[:3] + rot.apply(self._base_com)
+        p.resetBasePositionAndOrientation(self._body, pos.tolist(), (rot * self._base_inertial).as_quat().tolist(), physicsClientId=c)
+        if self._joints:
+            p.resetJointStatesMultiDof(self._body, self._joints, [[float(v)] for v in q[self._q_index]], physicsClientId=c)
+
+    def _closest(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Distances (T, P) [m], points on A and on B (T, P, 3) [m, world], normals B -> A (T, P, 3); NaN points when none."""
+        if self._cid is None:
+            self._connect()
+        p, c, body, cap = self._p, self._cid, self._body, self.query_distance_m
+        n_t, n_p = q.shape[0], len(self.pairs)
+        dist = np.full((n_t, n_p), cap)
+        pa = np.full((n_t, n_p, 3), np.nan)
+        pb = np.full((n_t, n_p, 3), np.nan)
+        nrm = np.zeros((n_t, n_p, 3))
+        for t in range(n_t):
+            self._set(q[t])
+            for k, (la, lb) in enumerate(self._pair_links):
+                pts = p.getClosestPoints(body, body, cap, la, lb, physicsClientId=c)
+                if not pts:
+                    continue
+                best = min(pts, key=lambda r: r[8])
+                if best[8] < cap:
+                    dist[t, k] = best[8]
+                    pa[t, k], pb[t, k], nrm[t, k] = best[5], best[6], best[7]
+        return dist, pa, pb, nrm
+
+    def __call__(self, q: torch.Tensor) -> torch.Tensor:
+        """Signed box distances (T, n_pairs) [m] at configurations q (T, n_dof) (capped at ``query_distance_m``)."""
+        qn = np.asarray(torch.as_tensor(q, dtype=DT).detach().numpy(), float).reshape(-1, self.model.n_joints + 6)
+        return torch.as_tensor(self._closest(qn)[0], dtype=DT)
+
+    def distances_and_jacobian(self, q: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Distances (T, n_pairs) [m] and their Jacobian (T, n_pairs, n_dof) [m/m, m/rad] in closed form.
+
+        d d / d q = n^T (J_{p_A} - J_{p_B}) with n the unit normal from B to A and
+        J_p = J_v - [p - o]x J_omega the Jacobian of the closest point held fixed in its link.
+        """
+        from swingopt.robots.rotations import skew
+
+        q = torch.as_tensor(q, dtype=DT).detach()
+        dist, pa, pb, nrm = self._closest(q.numpy())
+        km = self.model
+        links = sorted({l for pr in self.pairs for l in pr})
+        poses = km.link_poses(q, km.jacobian_frames(links))
+        jacs = {l: km.jacobian(q, l, poses=poses) for l in links}
+        pa_t = torch.as_tensor(np.nan_to_num(pa), dtype=DT)
+        pb_t = torch.as_tensor(np.nan_to_num(pb), dtype=DT)
+        n_t = torch.as_tensor(nrm, dtype=DT)
+        grads = []
+        for k, (a, b) in enumerate(self.pairs):
+            ja = jacs[a][:, :3] - skew(pa_t[:, k] - poses[a][:, :3, 3]) @ jacs[a][:, 3:]
+            jb = jacs[b][:, :3] - skew(pb_t[:, k] - poses[b][:, :3, 3]) @ jacs[b][:, 3:]
+            grads.append(torch.einsum("ti,tik->tk", n_t[:, k], ja - jb))
+        return torch.as_tensor(dist, dtype=DT), torch.stack(grads, 1)
