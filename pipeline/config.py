@@ -109,7 +109,7 @@ class OfflineConf:
     soles: bool = True  # Eq. 11 (off: a plan with the feet constraint removed, e.g. to show the validator says no)
     zmp: bool = True
     collision: bool = True
-    collision_geometry: str = "capsules"  # Eq. 13 distance: capsules (inside each link's main box) | boxes (the URDF boxes PyBullet collides; docs/offline.md)
+    collision_geometry: str = "boxes"  # Eq. 13 distance: capsules (inside each link's main box) | boxes (the URDF boxes PyBullet collides; docs/offline.md)
     torque_limit_fraction: Optional[float] = None  # beyond the paper: |tau_j| <= fraction * peak torque (null: off)
     torque_screen: Optional[float] = 0.25  # torque rows start for joints with |tau| >= this fraction of the limit at the warm start; the exchange adds the rest (null: all)
     friction_mu: Optional[float] = None  # beyond the paper: friction cone of each sole (null: off)

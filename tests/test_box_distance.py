@@ -73,7 +73,9 @@ def jaxon(swing_model):
     table = OmegaConf.load(__import__("swingopt.conf", fromlist=["x"]).__path__[0] + "/keypose/table1.yaml")
     kp = OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(KeyposeConf), table))
     keys = torch.tensor(np.stack([s.q for s in solve_key_poses(kp, swing_model)[2]]))
-    pairs = list(swing_model.desc.collision_pairs)
+    # robot.yaml's pairs plus the one it leaves out because its boxes overlap in Table I's hitting pose
+    pairs = list(swing_model.desc.collision_pairs) + [("RARM_LINK3", "CHEST_LINK2")]
+    assert ("RARM_LINK3", "CHEST_LINK2") not in [tuple(p) for p in swing_model.desc.collision_pairs]
     boxes = BoxPairDistances(swing_model.kinematics, swing_model.urdf, pairs)
     yield boxes, PairDistances(swing_model.kinematics, swing_model.urdf, pairs), keys
     boxes.close()

@@ -176,8 +176,12 @@ def test_closed_form_sole_jacobian_equals_autograd(setup):
     assert torch.allclose(jac, auto_jac, atol=1e-12)
 
 
-def test_closed_form_collision_jacobian_equals_autograd(setup):
-    prob, _, pairs, *_, x = setup
+def test_closed_form_collision_jacobian_equals_autograd(swing_model, setup):
+    """The capsule model (offline.collision_geometry=capsules): closed-form Jacobian = autograd of its distances."""
+    from swingopt.robots.collision import PairDistances
+
+    prob, *_, x = setup
+    pairs = PairDistances(swing_model.kinematics, swing_model.urdf, list(swing_model.desc.collision_pairs))
     z, _ = prob.unpack(x)
     q = prob.grid_state(z)[0].detach()
     val, jac = pairs.distances_and_jacobian(q)

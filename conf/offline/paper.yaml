@@ -16,7 +16,7 @@ collision_margin_m: 0.03
 soles: true               # Eq. 11 (false: the feet constraint removed)
 zmp: true
 collision: true
-collision_geometry: capsules  # Eq. 13 distance: capsules (inside the main box) | boxes (PyBullet's URDF boxes; Table I's hitting pose has RARM_LINK3-CHEST_LINK2 boxes 2.85 cm deep: docs/offline.md)
+collision_geometry: boxes     # Eq. 13 on the URDF boxes PyBullet collides | capsules (inside each link's main box): docs/offline.md
 # beyond the paper (conf/offline/extended.yaml switches them on)
 torque_limit_fraction: null
 torque_screen: 0.25       # torque rows start with the joints above 25 % of their limit; the exchange adds the others

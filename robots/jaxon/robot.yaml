@@ -33,8 +33,9 @@ collision_pairs:
   - [RACKET, CHEST_LINK2]
   - [RACKET, BODY]
   # beyond the paper's pairs: the racket arm passes the held left arm in the follow-through
-  # (an optimum without these pairs went 10 cm through LARM_LINK3 / LARM_LINK4), and the
-  # upper arm can reach the chest
+  # (an optimum without these pairs went 10 cm through LARM_LINK3 / LARM_LINK4). Not here:
+  # RARM_LINK3-CHEST_LINK2, whose boxes overlap by 2.85 cm in Table I's hitting pose itself
+  # (the figures' bounding boxes over-approximate the upper arm and the chest there).
   - [RARM_LINK5, LARM_LINK3]
   - [RARM_LINK6, LARM_LINK3]
   - [RARM_LINK7, LARM_LINK3]
@@ -42,7 +43,6 @@ collision_pairs:
   - [RARM_LINK7, LARM_LINK4]
   - [RARM_LINK7, LARM_LINK5]
   - [RACKET, LARM_LINK4]
-  - [RARM_LINK3, CHEST_LINK2]
 groups:
   head: [HEAD_JOINT0, HEAD_JOINT1]
   torso: [CHEST_JOINT0, CHEST_JOINT1, CHEST_JOINT2]

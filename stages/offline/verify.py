@@ -201,7 +201,7 @@ def verify(problem, x, rate_hz: float = 1000.0, zmp_fn=None, capsule_fn=None, ma
             out.append(_margin("zmp", "distance inside the support polygon minus epsilon_b", d, "m", ZMP_TOL_M, ["support polygon"], t))
         if capsule_fn is not None:
             dist = capsule_fn(s.q).numpy() - problem.s.collision_margin
-            out.append(_margin("collision", "capsule distance minus epsilon_c", dist, "m", COLLISION_TOL_M, list(capsule_fn.names), t))
+            out.append(_margin("collision", "pair distance (boxes or capsules) minus epsilon_c", dist, "m", COLLISION_TOL_M, list(capsule_fn.names), t))
         for name, (fn, labels) in getattr(problem, "extra_families", {}).items():
             unit, quantity = EXTRA_UNITS.get(name, ("", name))
             out.append(_margin(name, quantity, fn(s.q, s.qd, s.qdd).numpy(), unit, EXTRA_TOL.get(name, 0.0), list(labels), t))

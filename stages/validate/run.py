@@ -106,7 +106,8 @@ class RunResult:
             ``sweet_spot_velocity`` (3), ``normal`` (3), ``stab`` (33 reference offsets)).
         summary: scalar figures (see :func:`summarise`).
         self_contacts, non_sole_contacts: first contact of each pair / link, with its time.
-        excluded_pairs: candidate self-collision pairs already touching in the initial pose (not checked).
+        excluded_pairs: candidate self-collision pairs whose boxes already touch in a key pose of the plan (initial,
+            hitting or final: the bounding boxes over-approximate the links there; not checked).
         kept_pairs: the self-collision pairs PyBullet checks.
         ball: ball figures (or None).
         wall_time_s: wall time of the swing loop [s]; realtime_factor: simulated / wall seconds of that loop.
@@ -210,10 +211,15 @@ def simulate(sm: SwingModel, ref: Reference, spec: RunSpec) -> RunResult:
     else:
         raise ValueError(f"collision_scope {spec.collision_scope!r}: allowed 'all', 'plan'")
     with Simulation(sm.urdf, list(km.joint_names), km.root_link, feet, pairs, spec.sim) as sim:
-        sim.reset(ref.q[0])
+        # pairs whose boxes touch in a key pose of the plan (initial, hitting, final): the figures' bounding boxes
+        # over-approximate those links there (the real robot takes these poses), so they are not checked
+        touching: set[tuple[str, str]] = set()
+        for q_key in (ref.q[ref.index(ref.hit_time_s)], ref.q[-1], ref.q[0]):
+            sim.reset(q_key)
+            p.performCollisionDetection(physicsClientId=sim.cid)
+            touching |= {tuple(sorted((c.link, c.other))) for c in sim.contacts() if c.other not in ("floor", "ball")}
+        excluded = sorted(touching)
         gains = joint_gains(km.joint_names, sm.desc.groups, spec.gains)
-        p.performCollisionDetection(physicsClientId=sim.cid)
-        excluded = sorted({tuple(sorted((c.link, c.other))) for c in sim.contacts() if c.other not in ("floor", "ball")})
         for a, b in excluded:
             p.setCollisionFilterPair(sim.body, sim.body, sim.link_index[a], sim.link_index[b], 0, physicsClientId=sim.cid)
         kept = [list(x) for x in sim.kept_pairs if tuple(sorted(x)) not in set(excluded)]
