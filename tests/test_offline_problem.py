@@ -273,3 +273,23 @@ def test_torque_rows_screened_at_the_warm_start_and_added_where_violated(swing_m
 
     expected = sorted(set(np.flatnonzero(dense < -0.5 * EXTRA_TOL["torque"]).tolist()) - {0})
     assert violated_rows(prob2, x, 100.0) == {"torque": expected} and len(expected) > 5
+
+
+def test_structural_pattern_covers_every_collision_jacobian_entry(setup):
+    """Capped (far) box pairs have zero Jacobian rows at a sample; the structural pattern still holds their
+    entries, and every non-zero the Jacobian shows at perturbed points lies inside it."""
+    prob, *_, x = setup
+    fams = prob.inequalities(x)
+    mask = prob.structural_pattern(fams)
+    nonlinear = [f for f in fams if f.name not in ("joint_position", "joint_velocity")]
+    assert mask.shape == (sum(len(f.values) for f in nonlinear), prob.n_x)
+    start = sum(len(f.values) for f in nonlinear[: [f.name for f in nonlinear].index("collision")])
+    coll = next(f for f in nonlinear if f.name == "collision")
+    rows = mask[start : start + len(coll.values)]
+    assert rows.sum(1).min() > 0
+    rng = np.random.default_rng(7)
+    for _ in range(3):
+        xp = x + 0.05 * rng.standard_normal(prob.n_x)
+        xp[-1] = x[-1]
+        jac = prob.collision(prob.unpack(xp)[0]).jac
+        assert not np.any((jac != 0) & ~rows)

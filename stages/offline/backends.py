@@ -94,6 +94,8 @@ class _SparseNLP:
             eq_mask = (eq.jac != 0) if eq_mask is None else eq_mask | (eq.jac != 0)
             in_mask = (jn != 0) if in_mask is None else in_mask | (jn != 0)
             jn0 = jn if jn0 is None else jn0
+        if hasattr(problem, "structural_pattern") and in_mask is not None and in_mask.size:
+            in_mask = in_mask | problem.structural_pattern(ineq0)  # rows that are zero at the sampled points (capped distances)
         # Two-sided bands: rows i, j with c_j = S - c_i (S constant) become one row 0 <= c_i <= S.
         self.in_keep, self.in_hi = _ranged_rows(jn0, in_vals)
         self.eq_mask, self.in_mask = eq_mask, in_mask[self.in_keep]

@@ -391,6 +391,41 @@ class SwingProblem:
         t = self.family_grid(name)[0].numpy()
         return FamilyEval(name, val.reshape(-1).numpy(), jac.reshape(-1, self.n_x).numpy(), np.repeat(t, val.shape[1]), list(labels) * len(t))
 
+    def _pair_dofs(self) -> list[np.ndarray]:
+        """Per collision pair, the DoFs its distance can depend on: the root and the joints on both links' chains."""
+        if getattr(self, "_pair_dof_cache", None) is None:
+            q = torch.as_tensor(self.key_poses[1:2], dtype=DT)
+            out = []
+            for a, b in getattr(self.capsule_fn, "pairs", []):
+                poses = self.km.link_poses(q, self.km.jacobian_frames([a, b]))
+                cols = set(range(6))
+                for link in (a, b):
+                    jac = self.km.jacobian(q, link, poses=poses)[0].numpy()
+                    cols |= set(np.flatnonzero(np.abs(jac).sum(0) > 0).tolist())
+                out.append(np.array(sorted(cols)))
+            self._pair_dof_cache = out
+        return self._pair_dof_cache
+
+    def structural_pattern(self, fams: list[FamilyEval]) -> np.ndarray:
+        """(n_rows, n_x) structural non-zeros of the nonlinear families in ``fams`` (linear ones skipped), as far
+        as they are not seen in sampled Jacobians: a collision row can depend on every coefficient of its pair's
+        DoFs whose basis function is non-zero at its time, even where the distance is capped (a zero row)."""
+        blocks = []
+        for fam in fams:
+            if fam.name in ("joint_position", "joint_velocity"):
+                continue
+            mask = np.zeros((len(fam.values), self.n_x), bool)
+            if fam.name == "collision" and self.capsule_fn is not None:
+                times, basis_n, _ = self.family_grid("collision")
+                dofs = self._pair_dofs()
+                n_pairs = len(dofs)
+                for r in range(len(fam.values)):
+                    k, j = divmod(r, n_pairs)
+                    coeffs = np.flatnonzero(np.abs(basis_n[0][k].numpy()) > 0)
+                    mask[r, (coeffs[:, None] * self.K + dofs[j][None, :]).reshape(-1)] = True
+            blocks.append(mask)
+        return np.concatenate(blocks, 0) if blocks else np.zeros((0, self.n_x), bool)
+
     def inequalities(self, x) -> list[FamilyEval]:
         """Every inequality family at x."""
         z, _ = self.unpack(x)
