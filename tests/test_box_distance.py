@@ -93,7 +93,10 @@ def test_boxes_are_no_farther_than_the_capsules_inside_them(jaxon):
     boxes, capsules, keys = jaxon
     q = _near_keys(keys, 30, 0.1, 1)
     d, c = boxes(q).numpy(), capsules(q).numpy()
-    near = c < boxes.query_distance_m - 0.05
+    # the racket head's capsule (radius = its larger half cross-section, 12.5 cm) sticks out of the 2 cm plate,
+    # so the inclusion holds only for the body links, whose boxes have near-square cross-sections
+    body = np.array(["RACKET" not in n for n in boxes.names])
+    near = (c < boxes.query_distance_m - 0.05) & body[None, :]
     assert near.sum() > 300
     assert np.all(d[near] <= c[near] + 1e-6)
     # the box corners stick out of the capsules: some pair is >= 5 cm closer as boxes
