@@ -179,7 +179,9 @@ def solve_offline(prob: SwingProblem, off: OfflineConf, log, zmp_fn=None, capsul
         if off.refine_solver == "casadi_ipopt" and results[-1].duals is not None:
             # interior point from the previous primal-dual point (rows new to the grid start at multiplier 0)
             kwargs = {"options": {**IPOPT_WARM_START, **refine_opts.get("options", {})}, "warm": results[-1].duals}
-        res = refine(prob, x, max_iterations=off.max_iterations, tolerance=off.tolerance, progress_every=10, **kwargs)
+        # feasibility one decade tighter than the main solve: SNOPT's is relative to the row scale, and the 1 kHz check
+        # holds the hit pose (Eq. 10) to 1e-6 absolute; optimality stays at refine_optimality_tolerance
+        res = refine(prob, x, max_iterations=off.max_iterations, tolerance=0.1 * off.tolerance, progress_every=10, **kwargs)
         log.info("offline: refinement %d: %s, %d iterations, %d evaluations, %.1f s (%s)", r + 1, res.status, res.iterations, res.n_jac, res.wall_time_s, off.refine_solver)
         results.append(res)
         x = res.x
