@@ -28,6 +28,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from swingopt.pipeline.config import ValidateLimitsConf
 from swingopt.stages.validate.stabiliser import HalfPlanes
 
 CAUSES = ("fall", "non_sole_contact", "self_collision", "slip", "zmp_outside", "torque_saturation", "velocity_limit",
@@ -38,21 +39,8 @@ SPEED_FLOOR_M_S = 1.0
 """Planned speeds below this are compared in absolute terms (a fraction of this speed) [m/s]."""
 
 
-@dataclass(frozen=True)
-class FailureLimits:
-    """Thresholds of the failure checks (``validate.limits``)."""
-
-    fall_height_drop_m: float = 0.15
-    fall_tilt_deg: float = 30.0
-    max_slip_m: float = 0.05
-    max_slip_yaw_deg: float = 10.0
-    zmp_tolerance_m: float = 0.005
-    max_saturation_s: float = 0.05
-    velocity_tolerance: float = 0.10
-    max_overspeed_s: float = 0.02
-    max_racket_error_m: float = 0.05
-    max_speed_error: float = 0.05
-    lift_threshold_m: float = 0.002
+FailureLimits = ValidateLimitsConf
+"""Thresholds of the failure checks (``validate.limits``): one definition, the structured config's."""
 
 
 @dataclass(frozen=True)
