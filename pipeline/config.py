@@ -109,11 +109,13 @@ class OfflineConf:
     soles: bool = True  # Eq. 11 (off: a plan with the feet constraint removed, e.g. to show the validator says no)
     zmp: bool = True
     collision: bool = True
+    collision_softness_m: float = 0.0  # boxes: s of the soft minimum over a link pair's box pairs [m] (0: exact min; robots/box_distance.py)
     collision_geometry: str = "boxes"  # Eq. 13 distance: capsules (inside each link's main box) | boxes (the URDF boxes PyBullet collides; docs/offline.md)
     torque_limit_fraction: Optional[float] = None  # beyond the paper: |tau_j| <= fraction * peak torque (null: off)
     torque_screen: Optional[float] = 0.25  # torque rows start for joints with |tau| >= this fraction of the limit at the warm start; the exchange adds the rest (null: all)
     friction_mu: Optional[float] = None  # beyond the paper: friction cone of each sole (null: off)
     yaw_moment: bool = False  # beyond the paper: |yaw moment of each sole| <= mu f_z rho (needs friction_mu)
+    contact_wrench_mu: Optional[float] = None  # beyond the paper: the ground wrench inside both soles' contact wrench cone (corner forces in friction pyramids of this mu; robots/wrench_cone.py); null: off
     solver: str = "casadi_ipopt"  # main solve: slsqp | snopt | ipopt | casadi_ipopt (docs/solver_choice.md)
     refine_solver: str = "snopt"  # the exchange re-solves, warm-started near the optimum (docs/solver_choice.md)
     max_iterations: int = 300  # per solve
@@ -329,12 +331,17 @@ def validate(cfg: DictConfig | SwingoptConf) -> SwingoptConf:
         raise ConfigError("offline.torque_screen", off.torque_screen, "null (all joints) or 0 <= fraction <= 1")
     if off.friction_mu is not None and not 0 < off.friction_mu <= 2:
         raise ConfigError("offline.friction_mu", off.friction_mu, "null or 0 < mu <= 2")
+    if off.contact_wrench_mu is not None and not 0 < off.contact_wrench_mu <= 2:
+        raise ConfigError("offline.contact_wrench_mu", off.contact_wrench_mu, "null or 0 < mu <= 2")
     if off.yaw_moment and off.friction_mu is None:
         raise ConfigError("offline.yaw_moment", off.yaw_moment, "false, or set offline.friction_mu (the yaw limit is mu f_z rho)")
     if any(b <= 0 for b in off.band_schedule):
         raise ConfigError("offline.band_schedule", list(off.band_schedule), "positive band widths [m]")
     from swingopt.stages.offline.backends_registry import backend_names
 
+    if not 0 <= off.collision_softness_m < off.collision_margin_m:
+        raise ConfigError("offline.collision_softness_m", off.collision_softness_m,
+                          f"0 <= s < offline.collision_margin_m ({off.collision_margin_m})")
     if off.collision_geometry not in ("boxes", "capsules"):
         raise ConfigError("offline.collision_geometry", off.collision_geometry, ["boxes", "capsules"])
     if off.solver not in backend_names():

@@ -15,8 +15,11 @@ Jacobian follows in closed form:
 
 with n the unit contact normal from B to A (PyBullet's ``contactNormalOnB``), p_A, p_B
 the closest points (fixed in their links for the differentiation) and o the link origin.
-For a link with several boxes the pair distance is the minimum over the returned points
-(a non-smooth min where two boxes are equally close, like any distance of non-convex sets).
+For a link with several boxes the pair distance is the minimum over the box pairs (a
+non-smooth min where two boxes are equally close, like any distance of non-convex sets),
+or with ``softness_m`` = s > 0 the smooth lower bound d = -s log sum_i exp(-d_i / s), whose
+Jacobian is the softmax-weighted sum of the box pairs' closed-form Jacobians. It lies below
+the minimum by at most s log(number of box pairs), and by s log 2 where two are equally close.
 """
 
 from __future__ import annotations
@@ -47,9 +50,14 @@ class BoxPairDistances:
         pairs: link-name pairs (A, B).
         query_distance_m: PyBullet's search distance [m]; a pair farther apart than this
             reports exactly this value (and a zero Jacobian row).
+        softness_m: s of the soft minimum over a pair's box pairs [m] (0: the exact minimum).
     """
 
-    def __init__(self, model: RobotModel, urdf: str, pairs: list[tuple[str, str]], query_distance_m: float = 1.0) -> None:
+    def __init__(self, model: RobotModel, urdf: str, pairs: list[tuple[str, str]], query_distance_m: float = 1.0,
+                 softness_m: float = 0.0) -> None:
+        if softness_m < 0:
+            raise ValueError(f"softness_m {softness_m}: must be >= 0")
+        self.softness_m = float(softness_m)
         self.model, self.urdf = model, urdf
         self.pairs = [tuple(p) for p in pairs]
         self.names = [f"{a}-{b}" for a, b in self.pairs]
@@ -131,27 +139,34 @@ class BoxPairDistances:
         if self._joints:
             p.resetJointStatesMultiDof(self._body, self._joints, [[float(v)] for v in q[self._q_index]], physicsClientId=c)
 
-    def _closest(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Distances (T, P) [m], points on A and on B (T, P, 3) [m, world], normals B -> A (T, P, 3); NaN points when none."""
+    def _closest(self, q: np.ndarray) -> tuple[np.ndarray, list]:
+        """Distances (T, P) [m] (capped; soft minimum when ``softness_m`` > 0) and, per (t, pair), the
+        contributing box pairs as (weight, distance, point on A, point on B, normal B -> A)."""
         if self._cid is None:
             self._connect()
-        p, c, body, cap = self._p, self._cid, self._body, self.query_distance_m
+        p, c, body, cap, s = self._p, self._cid, self._body, self.query_distance_m, self.softness_m
         n_t, n_p = q.shape[0], len(self.pairs)
         dist = np.full((n_t, n_p), cap)
-        pa = np.full((n_t, n_p, 3), np.nan)
-        pb = np.full((n_t, n_p, 3), np.nan)
-        nrm = np.zeros((n_t, n_p, 3))
+        parts: list = [[[] for _ in range(n_p)] for _ in range(n_t)]
         for t in range(n_t):
             self._set(q[t])
             for k, (la, lb) in enumerate(self._pair_links):
-                pts = p.getClosestPoints(body, body, cap, la, lb, physicsClientId=c)
+                pts = [r for r in p.getClosestPoints(body, body, cap, la, lb, physicsClientId=c) if r[8] < cap]
                 if not pts:
                     continue
-                best = min(pts, key=lambda r: r[8])
-                if best[8] < cap:
-                    dist[t, k] = best[8]
-                    pa[t, k], pb[t, k], nrm[t, k] = best[5], best[6], best[7]
-        return dist, pa, pb, nrm
+                d = np.array([r[8] for r in pts])
+                if s > 0 and len(pts) > 1:
+                    z = -(d - d.min()) / s
+                    w = np.exp(z)
+                    total = w.sum()
+                    dist[t, k] = d.min() - s * np.log(total)
+                    w = w / total
+                else:
+                    i = int(np.argmin(d))
+                    pts, w = [pts[i]], np.ones(1)
+                    dist[t, k] = d[i]
+                parts[t][k] = [(wi, r[8], r[5], r[6], r[7]) for wi, r in zip(w, pts) if wi > 1e-12]
+        return dist, parts
 
     def __call__(self, q: torch.Tensor) -> torch.Tensor:
         """Signed box distances (T, n_pairs) [m] at configurations q (T, n_dof) (capped at ``query_distance_m``)."""
@@ -167,17 +182,21 @@ class BoxPairDistances:
         from swingopt.robots.rotations import skew
 
         q = torch.as_tensor(q, dtype=DT).detach()
-        dist, pa, pb, nrm = self._closest(q.numpy())
+        dist, parts = self._closest(q.numpy())
         km = self.model
         links = sorted({l for pr in self.pairs for l in pr})
         poses = km.link_poses(q, km.jacobian_frames(links))
         jacs = {l: km.jacobian(q, l, poses=poses) for l in links}
-        pa_t = torch.as_tensor(np.nan_to_num(pa), dtype=DT)
-        pb_t = torch.as_tensor(np.nan_to_num(pb), dtype=DT)
-        n_t = torch.as_tensor(nrm, dtype=DT)
-        grads = []
+        n_t, n_dof = q.shape[0], q.shape[1]
+        grad = torch.zeros(n_t, len(self.pairs), n_dof, dtype=DT)
         for k, (a, b) in enumerate(self.pairs):
-            ja = jacs[a][:, :3] - skew(pa_t[:, k] - poses[a][:, :3, 3]) @ jacs[a][:, 3:]
-            jb = jacs[b][:, :3] - skew(pb_t[:, k] - poses[b][:, :3, 3]) @ jacs[b][:, 3:]
-            grads.append(torch.einsum("ti,tik->tk", n_t[:, k], ja - jb))
-        return torch.as_tensor(dist, dtype=DT), torch.stack(grads, 1)
+            rows = [(t, *part) for t in range(n_t) for part in parts[t][k]]
+            if not rows:
+                continue
+            ts = torch.as_tensor([r[0] for r in rows])
+            w = torch.as_tensor([r[1] for r in rows], dtype=DT)
+            pa, pb, nrm = (torch.as_tensor(np.array([r[i] for r in rows]), dtype=DT) for i in (3, 4, 5))
+            ja = jacs[a][ts, :3] - skew(pa - poses[a][ts, :3, 3]) @ jacs[a][ts, 3:]
+            jb = jacs[b][ts, :3] - skew(pb - poses[b][ts, :3, 3]) @ jacs[b][ts, 3:]
+            grad[:, k].index_add_(0, ts, w[:, None] * torch.einsum("ri,rik->rk", nrm, ja - jb))
+        return torch.as_tensor(dist, dtype=DT), grad

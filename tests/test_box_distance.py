@@ -134,6 +134,36 @@ def test_jacobian_matches_central_differences(jaxon):
     assert jac.abs().numpy()[cols].max() > 0.1  # not trivially zero
 
 
+def test_soft_minimum_bounds_and_jacobian(swing_model, jaxon):
+    """The soft minimum over a pair's box pairs: below the exact minimum by at most s log(n boxes pairs),
+    and its softmax-weighted closed-form Jacobian matches central differences (racket against the left forearm:
+    the racket has several boxes)."""
+    _, _, keys = jaxon
+    pairs = [("RACKET", "LARM_LINK6"), ("RACKET", "LARM_LINK5"), ("RARM_LINK7", "LARM_LINK4")]
+    s = 0.01
+    soft = BoxPairDistances(swing_model.kinematics, swing_model.urdf, pairs, softness_m=s)
+    hard = BoxPairDistances(swing_model.kinematics, swing_model.urdf, pairs)
+    q = _near_keys(keys, 6, 0.2, 4)
+    d_soft, jac = soft.distances_and_jacobian(q)
+    d_hard = hard(q)
+    near = (d_hard < 0.9).numpy()
+    assert near.sum() >= 6
+    gap = (d_hard - d_soft).numpy()[near]
+    assert np.all(gap >= -1e-12) and np.all(gap <= s * np.log(16) + 1e-12) and gap.max() > 1e-4  # strictly soft somewhere
+    h = 1e-6
+    fd = torch.zeros_like(jac)
+    for i in range(q.shape[1]):
+        e = torch.zeros(q.shape[1], dtype=DT)
+        e[i] = h
+        fd[:, :, i] = (soft(q + e) - soft(q - e)) / (2 * h)
+    err = (fd - jac).abs().numpy()[near]
+    assert err.max() < 1e-4, err.max()
+    with pytest.raises(ValueError, match="softness_m"):
+        BoxPairDistances(swing_model.kinematics, swing_model.urdf, pairs, softness_m=-1.0)
+    soft.close()
+    hard.close()
+
+
 def test_unknown_collision_geometry_exits_2(tmp_path):
     proc = swingopt_cmd(f"hydra.run.dir={tmp_path / 'run'}", "keypose.render=false", "offline.collision_geometry=foo", cwd=tmp_path)
     assert proc.returncode == EXIT_CODE, proc.stdout + proc.stderr

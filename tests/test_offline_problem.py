@@ -197,8 +197,9 @@ def test_extended_families_jacobians_match_finite_differences(swing_model, setup
     from swingopt.stages.offline.stage import build_problem
 
     prob0, *_, keys, soles, x = setup
-    prob, _, _ = build_problem(swing_model, keys, soles, OfflineConf(grid_rate_hz=2.0, torque_limit_fraction=0.8, friction_mu=0.5, yaw_moment=True))
-    assert set(prob.extra_families) == {"torque", "friction", "yaw_moment"}
+    prob, tree, _ = build_problem(swing_model, keys, soles, OfflineConf(grid_rate_hz=2.0, torque_limit_fraction=0.8, friction_mu=0.5, yaw_moment=True,
+                                                                   contact_wrench_mu=0.7))
+    assert set(prob.extra_families) == {"torque", "friction", "yaw_moment", "contact_wrench"}
     x = prob.restore_soles(prob.warm_start(1.6))
     names = prob.km.dof_names
     rng = np.random.default_rng(6)
@@ -206,6 +207,15 @@ def test_extended_families_jacobians_match_finite_differences(swing_model, setup
         jac = prob.extra(prob.unpack(x)[0], fam).jac
         cols = [j * prob.K + k for k in (2, 4, names.index("RLEG_JOINT5"), names.index("RARM_JOINT1")) for j in rng.choice(prob.elim.n_free, 1)]
         _fd_check(lambda y: prob.extra(prob.unpack(y)[0], fam).values, jac, x, cols, h=1e-6, rtol=1e-4, atol=1e-4)
+    # the cone row is a lower bound of the smallest face margin, within s log(n_faces)
+    from swingopt.robots import contact
+    from swingopt.robots.wrench_cone import SOFTNESS_N, ContactWrenchCone
+
+    cone = ContactWrenchCone.of(soles, {side: swing_model.desc.soles[side] for side in soles}, 0.7)
+    with torch.no_grad():
+        exact = cone.margins(*contact.ground_wrench(tree, *prob.grid_state(prob.unpack(x)[0]))).min(1).values.numpy()
+    soft = prob.extra(prob.unpack(x)[0], "contact_wrench").values * float(tree.total_mass) * 9.80665
+    assert np.all(soft <= exact + 1e-9) and np.all(soft >= exact - SOFTNESS_N * np.log(len(cone.faces)))
 
 
 def test_refining_one_family_adds_rows_only_to_it_with_exact_jacobians(swing_model, setup):

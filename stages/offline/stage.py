@@ -23,7 +23,7 @@ from swingopt.pipeline.foxglove import add_foxglove_channels
 from swingopt.robots.assembly import SWEET_SPOT_FRAME
 from swingopt.robots.box_distance import BoxPairDistances
 from swingopt.robots.collision import PairDistances
-from swingopt.robots.dynamics import RigidBodyTree, center_of_mass, zmp
+from swingopt.robots.dynamics import STANDARD_GRAVITY, RigidBodyTree, center_of_mass, zmp
 from swingopt.robots.loader import SwingModel, build_swing_model
 from swingopt.robots.support import SolePose
 from swingopt.stages.base import Stage, StageContext
@@ -55,7 +55,11 @@ def extended_families(sm: SwingModel, tree: RigidBodyTree, soles: dict[str, Sole
     * ``torque``: fraction x peak torque - |tau_j| for every joint, tau from the backward
       Newton-Euler pass with the contact wrench split between the soles (robots/contact.py);
     * ``friction``: mu f_z - |f_xy| for each sole;
-    * ``yaw_moment``: mu f_z rho - |n_z| for each sole, rho the sole's mean torsion radius.
+    * ``yaw_moment``: mu f_z rho - |n_z| for each sole, rho the sole's mean torsion radius;
+    * ``contact_wrench``: the total ground wrench inside both soles' contact wrench cone, one row per
+      time: the soft minimum of the faces' margins over the robot's weight
+      (:meth:`~swingopt.robots.wrench_cone.ContactWrenchCone.smooth_margin`); it needs no split
+      between the soles and counts the yaw couple of the two feet.
     """
     from swingopt.robots import contact
 
@@ -84,6 +88,17 @@ def extended_families(sm: SwingModel, tree: RigidBodyTree, soles: dict[str, Sole
                 return torch.stack([contact.yaw_margin(feet[s][0], feet[s][1], off.friction_mu, radius[s]) for s in ("left", "right")], 1)
 
             fams["yaw_moment"] = (yaw, ["left", "right"])
+    if off.contact_wrench_mu is not None:
+        from swingopt.robots.wrench_cone import ContactWrenchCone
+
+        cone = ContactWrenchCone.of(soles, {side: sm.desc.soles[side] for side in soles}, off.contact_wrench_mu)
+
+        weight = float(tree.total_mass) * STANDARD_GRAVITY
+
+        def wrench(q, qd, qdd):  # (T, 1): the soft minimum over the cone's faces [N], over the weight M g
+            return cone.smooth_margin(*contact.ground_wrench(tree, q, qd, qdd))[:, None] / weight
+
+        fams["contact_wrench"] = (wrench, ["cone"])
     return fams
 
 
@@ -91,8 +106,10 @@ def build_problem(sm: SwingModel, key_q: np.ndarray, soles: dict[str, SolePose],
     """The NLP with full-dynamics ZMP, pair distances (``off.collision_geometry``: capsules or PyBullet's URDF
     boxes) and the switched-on families beyond the paper."""
     tree = RigidBodyTree(sm.kinematics, sm.urdf)
-    geometry = BoxPairDistances if off.collision_geometry == "boxes" else PairDistances
-    pairs = geometry(sm.kinematics, sm.urdf, list(sm.desc.collision_pairs))
+    if off.collision_geometry == "boxes":
+        pairs = BoxPairDistances(sm.kinematics, sm.urdf, list(sm.desc.collision_pairs), softness_m=off.collision_softness_m)
+    else:
+        pairs = PairDistances(sm.kinematics, sm.urdf, list(sm.desc.collision_pairs))
     prob = SwingProblem(sm, key_q, soles, problem_settings(off), zmp_fn=lambda q, qd, qdd: zmp(tree, q, qd, qdd),
                         capsule_fn=pairs, pair_names=pairs.names, extra_families=extended_families(sm, tree, soles, off))
     return prob, tree, pairs

@@ -33,8 +33,9 @@ EXTRA_UNITS = {
     "torque": ("N m", "torque limit minus |joint torque|"),
     "friction": ("N", "mu f_z minus |f_xy| of the sole"),
     "yaw_moment": ("N m", "mu f_z rho minus |yaw moment| of the sole"),
+    "contact_wrench": ("M g", "soft-min margin of the ground wrench inside both soles' contact wrench cone, over the weight"),
 }
-EXTRA_TOL = {"torque": 0.5, "friction": 1.0, "yaw_moment": 0.05}
+EXTRA_TOL = {"torque": 0.5, "friction": 1.0, "yaw_moment": 0.05, "contact_wrench": 1e-3}
 """Dense-grid tolerances of the families beyond the paper [N m, N, N m]: below 0.5 % of their scales
 (peak torques 100-400 N m, mu f_z ~ 275 N, mu f_z rho ~ 14 N m per sole), relatively tighter than
 the ZMP's 1 mm of a 20 mm margin."""

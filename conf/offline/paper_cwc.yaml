@@ -1,0 +1,11 @@
+# The paper's problem (Eqs. 9-15) plus the one condition that makes its fixed soles physical:
+# the ground wrench inside both soles' contact wrench cone (robots/wrench_cone.py, docs/offline.md).
+# The pure paper optimum needs more friction than the validation floor's mu = 0.8 from 0.58 s (the
+# validate stage's friction certificate) and slips in PyBullet; this one is planned at mu 0.7.
+# Run: swingopt 'stages=[offline,validate]' offline=paper_cwc
+defaults:
+  - paper
+  - _self_
+
+preset: paper_cwc
+contact_wrench_mu: 0.7   # below the validation floor's 0.8

@@ -1,0 +1,89 @@
+"""Tests for swingopt.robots.wrench_cone: the face form (Qhull) against the span form (an LP), a closed form
+of the friction a sliding push needs, and the linear map the offline family uses."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from swingopt.robots.description import SoleSpec
+from swingopt.robots.support import SolePose
+from swingopt.robots.wrench_cone import ContactWrenchCone, _corners, _feasible, friction_needed, required_friction
+
+SPECS = {"left": SoleSpec("left", "LLEG_SOLE", (-0.1, 0.13), (-0.065, 0.075)),
+         "right": SoleSpec("right", "RLEG_SOLE", (-0.1, 0.13), (-0.075, 0.065))}
+SOLES = {"left": SolePose("left", "LLEG_SOLE", np.array([-0.12, 0.45, 0.0]), 0.88),
+         "right": SolePose("right", "RLEG_SOLE", np.array([0.06, -0.29, 0.0]), 0.10)}
+W = 1100.0  # vertical load [N]
+
+
+def _at(point_xy, force):
+    """(f, n about the world origin) of ``force`` (3,) applied at a floor point."""
+    p = np.r_[point_xy, 0.0]
+    return np.asarray(force, float), np.cross(p, force)
+
+
+def test_face_form_agrees_with_the_span_form_on_random_wrenches():
+    cone = ContactWrenchCone.of(SOLES, SPECS, 0.8)
+    corners, rng = _corners(SOLES, SPECS), np.random.default_rng(3)
+    inside = 0
+    for _ in range(300):
+        f = np.r_[rng.normal(0, 250, 2), rng.uniform(200, 1500)]
+        n = np.cross(np.r_[rng.uniform(-0.3, 0.3), rng.uniform(-0.4, 0.6), 0.0], f) + np.r_[0, 0, rng.normal(0, 80)]
+        lp = _feasible(corners, cone.origin, 0.8, np.r_[f, n - np.cross(cone.origin, f)])
+        face = bool(cone.contains(f, n, tol=1e-6)[0])
+        assert face == lp
+        inside += lp
+    assert 30 < inside < 270  # both outcomes were exercised
+
+
+def test_a_sliding_push_needs_sqrt2_f_over_w():
+    """A horizontal force F at a point inside the support: every corner gives |f_x| <= mu/sqrt(2) f_z
+    (the inscribed square pyramid), so the least mu is sqrt(2) F / W."""
+    for point, push in (((0.0, 0.0), 200.0), ((-0.05, 0.2), 350.0), ((0.05, -0.28), 120.0)):
+        f, n = _at(point, [push, 0.0, W])
+        mu = required_friction(f[None], n[None], SOLES, SPECS, tol=1e-5)[0]
+        assert mu == pytest.approx(np.sqrt(2) * push / W, abs=2e-5)
+
+
+def test_standing_still_needs_no_friction_and_outside_the_polygon_is_infinite():
+    f, n = _at((0.0, 0.05), [0.0, 0.0, W])
+    assert required_friction(f[None], n[None], SOLES, SPECS)[0] < 2e-3
+    f, n = _at((0.6, 0.0), [0.0, 0.0, W])  # the ZMP 0.4 m beyond the right toe
+    assert np.isinf(required_friction(f[None], n[None], SOLES, SPECS)[0])
+
+
+def test_a_yaw_couple_between_the_feet_counts():
+    """A pure yaw moment the two feet can resist together (a couple of opposite forces)
+    but one sole alone could not: the cone of both soles holds it at mu 0.8."""
+    cone = ContactWrenchCone.of(SOLES, SPECS, 0.8)
+    f, n = _at(0.5 * (SOLES["left"].position[:2] + SOLES["right"].position[:2]), [0.0, 0.0, W])
+    n = n + np.r_[0.0, 0.0, 150.0]  # 150 N m; one sole with all the load: mu W rho ~ 0.8 * 1100 * 0.08 = 70 N m
+    assert cone.contains(f, n)[0]
+    assert not cone.contains(f, n + np.r_[0.0, 0.0, 400.0])[0]
+
+
+def test_face_matrix_is_the_margins_as_one_linear_map():
+    cone = ContactWrenchCone.of(SOLES, SPECS, 0.6)
+    rng = np.random.default_rng(0)
+    f = torch.as_tensor(np.c_[rng.normal(0, 100, (20, 2)), rng.uniform(500, 1200, 20)])
+    n = torch.as_tensor(rng.normal(0, 200, (20, 3)))
+    np.testing.assert_allclose((torch.cat([f, n], 1) @ cone.face_matrix().T).numpy(), cone.margins(f, n).numpy(), atol=1e-9)
+    assert cone.faces.shape[1] == 6 and len(cone.faces) >= 20
+
+
+def test_bad_friction_is_rejected():
+    with pytest.raises(ValueError, match="friction coefficient"):
+        ContactWrenchCone.of(SOLES, SPECS, 0.0)
+
+
+def test_the_grid_version_rounds_the_lp_bisection_up_to_the_grid():
+    rng = np.random.default_rng(11)
+    f = np.c_[rng.normal(0, 200, (25, 2)), rng.uniform(600, 1400, 25)]
+    n = np.array([np.cross(np.r_[rng.uniform(-0.2, 0.2), rng.uniform(-0.3, 0.5), 0.0], fi) for fi in f]) + np.c_[np.zeros((25, 2)), rng.normal(0, 60, 25)]
+    lp = required_friction(f, n, SOLES, SPECS, mu_max=3.0, tol=1e-4)
+    grid = friction_needed(f, n, SOLES, SPECS)
+    finite = np.isfinite(lp)
+    assert finite.sum() > 15 and np.array_equal(finite, np.isfinite(grid))
+    assert np.all(grid[finite] >= lp[finite] - 1e-4) and np.all(grid[finite] <= lp[finite] + 0.01 + 1e-4)
