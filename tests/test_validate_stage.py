@@ -24,6 +24,7 @@ from swingopt.pipeline.config import RobotConf
 from swingopt.robots.loader import build_swing_model
 from swingopt.stages.validate.reference import build_reference, sole_poses
 from swingopt.stages.validate.run import RunSpec, simulate
+from swingopt.stages.validate.stage import plan_friction
 
 SMALL = (
     "stages=[offline]", "offline.n_ctrl=11", "offline.grid_rate_hz=10", "offline.sole_band_m=1e-3", "offline.sole_band_rad=2e-3",
@@ -137,11 +138,21 @@ def test_runs_are_identical_bit_for_bit(gentle):
 
 def test_the_small_swing_is_judged_to_slip(small, nominal):
     """The swing asks the soles for more yaw moment than friction gives: the left sole, nearly unloaded, slides."""
-    _, ref = small
+    sm, ref = small
     res = nominal
     assert not res.verdict.success
     assert res.verdict.cause == "slip" and "sole" in res.verdict.detail
     assert 0.5 < res.verdict.time_s < ref.hit_time_s
+    # the controller-independent certificate agrees: the planned wrench needs more friction than the floor's 0.8
+    fr = plan_friction(sm, ref, 0.8)
+    assert fr["max_mu"] > 1.2 and fr["first_above_s"] is not None and fr["above_floor_s"] > 0.1
+
+
+def test_the_gentle_plan_needs_little_friction(gentle):
+    sm, ref = gentle
+    fr = plan_friction(sm, ref, 0.8)
+    assert fr["max_mu"] < 0.2 and fr["first_above_s"] is None and fr["above_floor_s"] == 0.0
+    assert len(fr["t"]) == len(fr["mu"]) == int(round(ref.duration_s * 50)) + 1
 
 
 def test_a_30_percent_faster_swing_fails_earlier(small, nominal, plans):
@@ -177,6 +188,7 @@ def test_stage_writes_the_documented_artefact_and_report(plans, tmp_path):
             "/validate/support", "/tf", "/robot/scene"} <= set(art.channels)
     summary = art.first("/validate/summary")
     assert summary["verdict"]["cause"] == "slip" and summary["verdict"]["success"] is False
+    assert summary["plan"]["friction"]["max_mu"] > summary["plan"]["friction"]["floor_mu"] == 0.8
     assert set(summary["variants"]) == {"nominal", "stabiliser_off", "ball"}
     assert len(summary["kept_pairs"]) > 100 and summary["realtime_factor"] > 0
     samples = [m for _, m in art.messages("/validate/samples")]
@@ -192,6 +204,7 @@ def test_stage_writes_the_documented_artefact_and_report(plans, tmp_path):
     assert "validate_strip.png" in art.attachments and art.attachments["validate_strip.png"][:4] == b"\x89PNG"
     html = (run / "report.html").read_text()
     assert "PyBullet validation: failure (slip)" in html and "Robustness" in html and "successes / runs" in html
+    assert "Friction the plan needs" in html and "the plan must slip or tip" in html
     from test_report_browser import _rendered_plots, _run_chromium  # the browser check of the report tests
 
     n_figures = html.count('class="plotly-graph-div"')

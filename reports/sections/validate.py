@@ -81,6 +81,28 @@ def verdict_text(verdict: Mapping[str, Any]) -> str:
             f"&mdash; {esc(verdict['detail'])}")
 
 
+def _friction_text(fr: Mapping[str, Any] | None) -> str:
+    if not fr:
+        return DASH
+    peak = "beyond 3 (no friction holds it)" if fr.get("max_mu") is None else _num(fr["max_mu"], ".2f")
+    if fr.get("first_above_s") is None:
+        return f"mu up to {peak} at {_num(fr['max_time_s'])} s, within the floor's {_num(fr['floor_mu'], '.2f')}"
+    return (f"mu up to {peak} at {_num(fr['max_time_s'])} s; above the floor's {_num(fr['floor_mu'], '.2f')} for "
+            f"{_num(fr['above_floor_s'], '.2f')} s from {_num(fr['first_above_s'])} s: the plan must slip or tip whatever tracks it")
+
+
+def friction_html(fr: Mapping[str, Any]) -> str:
+    """The friction coefficient the plan needs over time against the floor's."""
+    t = np.array(fr["t"], float)
+    mu = np.array([np.nan if m is None else m for m in fr["mu"]], float)
+    fig = _fig("Friction the plan needs (contact wrench cone of both soles)", "t [s]", "mu")
+    fig.add_trace(go.Scatter(x=t, y=mu, mode="lines", name="least mu that holds the planned wrench"))
+    fig.add_trace(go.Scatter(x=[t[0], t[-1]], y=[fr["floor_mu"]] * 2, mode="lines", name="floor mu", line={"dash": "dash"}))
+    gaps = int(np.sum(~np.isfinite(mu)))
+    note = f'<p class="note">{gaps} samples need more than mu = 3 or leave the soles (not drawn).</p>' if gaps else ""
+    return figures.figure_html(fig) + note
+
+
 def verdict_html(summary: Mapping[str, Any]) -> str:
     """The verdict and the key figures of the nominal run."""
     s, plan = summary["summary"], summary["plan"]
@@ -105,6 +127,7 @@ def verdict_html(summary: Mapping[str, Any]) -> str:
         ["non-sole floor contacts", str(", ".join(f"{c['link']} at {c['time_s']:.3f} s" for c in summary["non_sole_contacts"])) or "none"],
         ["self-collision pairs checked", f"{len(summary['kept_pairs'])} (touching in the initial pose, not checked: "
                                          f"{str(', '.join('/'.join(p) for p in summary['excluded_pairs'])) or 'none'})"],
+        ["friction the plan needs (its ground wrench in the soles' contact wrench cone)", _friction_text(plan.get("friction"))],
         ["simulated swing / real-time factor", f"{_num(s['simulated_s'], '.2f')} s / {_num(summary['realtime_factor'], '.2f')}"],
     ]
     failures = summary.get("failures") or []
@@ -305,6 +328,9 @@ def render_validate(art: Artefact) -> Section:
                   "<h3>Slip and lift-off</h3>", _guarded(SAMPLES_TOPIC, lambda: slip_html(samples, support))]
     else:
         parts.append(_missing(SAMPLES_TOPIC))
+    fr = summary["plan"].get("friction")
+    if fr:
+        parts += ["<h3>Friction the plan needs</h3>", _guarded(SUMMARY_TOPIC, lambda: friction_html(fr))]
     parts += ["<h3>Racket speed: planned and simulated</h3>",
               _guarded(COMPARE_TOPIC, lambda: speed_html(series, float(summary["plan"]["hit_time_s"]))) if series else _missing(COMPARE_TOPIC),
               "<h3>Ball contact (cf. Fig. 12)</h3>", _guarded(RUNS_TOPIC, lambda: ball_html(runs))]

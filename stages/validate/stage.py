@@ -32,6 +32,40 @@ from swingopt.stages.validate.stabiliser import StabiliserGains
 _OBJ = {"type": "object"}
 COMPARE_RATE_HZ = 100.0
 """Rate of the per-run comparison series in ``/validate/compare``."""
+FRICTION_RATE_HZ = 50.0
+"""Rate of the plan's friction certificate (:func:`plan_friction`)."""
+
+
+def plan_friction(sm, ref, floor_mu: float, rate_hz: float = FRICTION_RATE_HZ) -> dict:
+    """The friction the plan itself needs, whatever tracks it (a controller-independent certificate).
+
+    At each sample the planned ground wrench (full dynamics) must lie in both soles' contact
+    wrench cone (:mod:`swingopt.robots.wrench_cone`); the least mu that holds it is compared
+    with the floor's. A plan that needs more than the floor gives will slip or tip.
+
+    Returns:
+        ``floor_mu``, ``max_mu`` (inf: no mu up to 3 holds it: the ZMP leaves the soles or the
+        yaw moment is beyond any friction), ``max_time_s``, ``above_floor_s`` (time the plan needs
+        more than the floor [s]), ``first_above_s`` (or None), and the series ``t`` [s], ``mu``.
+    """
+    import torch
+
+    from swingopt.robots import contact
+    from swingopt.robots.dynamics import RigidBodyTree
+    from swingopt.robots.wrench_cone import friction_needed
+
+    step = max(1, int(round(1 / (rate_hz * (ref.t[1] - ref.t[0])))))
+    idx = np.arange(0, len(ref.t), step)
+    tree = RigidBodyTree(sm.kinematics, sm.urdf)
+    with torch.no_grad():
+        f, n = contact.ground_wrench(tree, *(torch.as_tensor(a[idx]) for a in (ref.q, ref.qd, ref.qdd)))
+    mu = friction_needed(f.numpy(), n.numpy(), ref.soles, {side: sm.desc.soles[side] for side in ref.soles})
+    above = mu > floor_mu + 1e-9
+    k = int(np.argmax(mu))
+    return {"floor_mu": floor_mu, "max_mu": float(mu[k]), "max_time_s": float(ref.t[idx[k]]),
+            "above_floor_s": float(above.sum() * step * (ref.t[1] - ref.t[0])),
+            "first_above_s": float(ref.t[idx[np.argmax(above)]]) if above.any() else None,
+            "t": ref.t[idx], "mu": mu}
 
 
 def run_spec(v: ValidateConf, label: str = "nominal") -> RunSpec:
@@ -109,6 +143,11 @@ class ValidateStage(Stage):
         ref = build_reference(sm, spline, sole_poses(support, sm), rate_hz=1 / v.time_step_s, time_scale=v.time_scale)
         ctx.log.info("validate: plan t_h = %.3f s, t_f = %.2f s (time scale %.2f), %.2f m/s at t_h planned",
                      ref.hit_time_s, ref.duration_s, v.time_scale, float(ref.normal_speed[ref.index(ref.hit_time_s)]))
+        friction = plan_friction(sm, ref, v.friction_mu)
+        ctx.log.info("validate: the plan needs friction mu up to %s (at %.2f s; floor %.2f)%s",
+                     f"{friction['max_mu']:.2f}" if np.isfinite(friction["max_mu"]) else "beyond 3", friction["max_time_s"],
+                     v.friction_mu, "" if friction["first_above_s"] is None else
+                     f": more than the floor for {friction['above_floor_s']:.2f} s from {friction['first_above_s']:.2f} s, it must slip or tip")
         # with the ball compared, the nominal and ball runs both go on to t_h + POST_HIT_S whatever fails first
         min_end = ref.hit_time_s + POST_HIT_S if "ball" in v.variants else None
         nominal = simulate(sm, ref, replace(run_spec(v), min_end_s=min_end))
@@ -125,7 +164,7 @@ class ValidateStage(Stage):
             rob = robustness.table(results)
             runs += [(r, "robustness") for _, r in results]
             ctx.log.info("validate: robustness %d of %d runs succeed", rob["successes"], rob["runs"])
-        self._write(ctx, out, sm, ref, runs, rob, support, urdf)
+        self._write(ctx, out, sm, ref, runs, rob, support, urdf, friction)
 
     @staticmethod
     def _log(ctx: StageContext, res: RunResult) -> None:
@@ -135,7 +174,7 @@ class ValidateStage(Stage):
                      "SUCCESS" if vd.success else f"FAILURE {vd.cause} at t = {vd.time_s:.3f} s: {vd.detail}", speed,
                      1000 * s["min_zmp_margin_m"], res.realtime_factor)
 
-    def _write(self, ctx, out, sm, ref, runs, rob, support, urdf) -> None:
+    def _write(self, ctx, out, sm, ref, runs, rob, support, urdf, friction) -> None:
         v, km = ctx.conf.validate, sm.kinematics
         nominal = runs[0][0]
         a = nominal.arrays
@@ -155,7 +194,7 @@ class ValidateStage(Stage):
             "realtime_factor": nominal.realtime_factor, "wall_time_s": nominal.wall_time_s,
             "plan": {"hit_time_s": ref.hit_time_s, "duration_s": ref.duration_s, "time_scale": ref.time_scale,
                      "speed_at_hit_m_s": float(ref.normal_speed[ref.index(ref.hit_time_s)]),
-                     "peak_speed_m_s": float(np.max(ref.normal_speed))},
+                     "peak_speed_m_s": float(np.max(ref.normal_speed)), "friction": friction},
             "joint_names": km.joint_names, "effort_nm": effort, "velocity_limits_rad_s": km.limits.velocity,
             "variants": {r.spec.label: r.verdict.as_dict() for r, kind in runs if kind != "robustness"},
             "settings": {k: (vars(x) if hasattr(x, "__dataclass_fields__") else x) for k, x in vars(v).items()},
