@@ -120,6 +120,7 @@ class OfflineConf:
     refine_solver: str = "snopt"  # the exchange re-solves, warm-started near the optimum (docs/solver_choice.md)
     max_iterations: int = 300  # per solve
     refinements: int = 3  # exchange steps: add dense-grid violation times to the families' grids and re-solve
+    optimality_tolerance: Optional[float] = None  # of the main solve (feasibility stays ``tolerance``); null: ``tolerance``
     refine_optimality_tolerance: Optional[float] = 1e-4  # of the exchange re-solves (feasibility stays ``tolerance``); null: ``tolerance``
     refine_trigger: float = 0.5  # a family is refined where its dense-grid violation exceeds this fraction of its tolerance
     tolerance: float = 1e-6
@@ -204,6 +205,7 @@ class ValidateConf:
     settle_s: float = 0.3
     hold_s: float = 0.5
     feedforward: bool = True
+    feedforward_split: str = "cone"  # ground wrench split of the feed-forward: cone (corner forces in friction pyramids) | cop (CoP near each sole centre)
     gains: dict[str, dict[str, float]] = field(default_factory=_default_gains)
     stabiliser: StabiliserConf = field(default_factory=StabiliserConf)
     limits: ValidateLimitsConf = field(default_factory=ValidateLimitsConf)
@@ -348,6 +350,8 @@ def validate(cfg: DictConfig | SwingoptConf) -> SwingoptConf:
         raise ConfigError("offline.solver", off.solver, backend_names())
     if off.refine_solver not in backend_names():
         raise ConfigError("offline.refine_solver", off.refine_solver, backend_names())
+    if off.optimality_tolerance is not None and not 0 < off.optimality_tolerance < 1:
+        raise ConfigError("offline.optimality_tolerance", off.optimality_tolerance, "null or 0 < tolerance < 1")
     if off.refine_optimality_tolerance is not None and not 0 < off.refine_optimality_tolerance < 1:
         raise ConfigError("offline.refine_optimality_tolerance", off.refine_optimality_tolerance, "null or 0 < tolerance < 1")
     if not 0 < off.refine_trigger <= 1:
@@ -376,6 +380,8 @@ def validate_validate(v: ValidateConf) -> None:
     Raises:
         ConfigError: naming the first invalid key.
     """
+    if v.feedforward_split not in ("cone", "cop"):
+        raise ConfigError("validate.feedforward_split", v.feedforward_split, ["cone", "cop"])
     if not 0 < v.friction_mu <= 2:
         raise ConfigError("validate.friction_mu", v.friction_mu, "0 < mu <= 2")
     if not 1e-4 <= v.time_step_s <= 5e-3:

@@ -205,3 +205,71 @@ def required_friction(f: np.ndarray, n: np.ndarray, soles: dict[str, SolePose], 
             lo, hi = (lo, mid) if _feasible(corners, origin, mid, w) else (mid, hi)
         out[i] = hi
     return out
+
+
+@dataclass(frozen=True)
+class WrenchDistribution:
+    """Ground wrenches split between the soles by :func:`distribute_wrench`.
+
+    Attributes:
+        force: {side: (T, 3)} sole force [N].
+        moment: {side: (T, 3)} sole moment about the sole centre [N m].
+        residual: (T,) |G lambda - w| of the fit [N] (0 where the wrench is inside the cone).
+    """
+
+    force: dict[str, np.ndarray]
+    moment: dict[str, np.ndarray]
+    residual: np.ndarray
+
+
+def distribute_wrench(f: np.ndarray, n: np.ndarray, soles: dict[str, SolePose], specs: dict[str, SoleSpec], mu: float,
+                      fit_weight: float = 1e4) -> WrenchDistribution:
+    """Split ground wrenches between the soles through corner forces inside friction pyramids (a QP per sample).
+
+    The split of a double-support wrench is statically indeterminate; this one is the
+    least-squares set of corner forces (cvxpy, Clarabel)::
+
+        min_lambda  fit_weight |G lambda - w|^2 + |lambda|^2,   lambda >= 0,
+
+    G the cone's generators (f, (p_k - o) x f) at ``mu``. It spreads the load over both soles, takes a yaw
+    moment as a couple of opposite horizontal forces on the feet as well as by each sole's torsion, and
+    keeps every corner force inside its pyramid, which the CoP split of
+    :func:`swingopt.robots.contact.foot_wrenches` does not. Outside the cone the fit is the closest
+    wrench the soles can apply (``residual`` > 0).
+
+    Args:
+        f: (T, 3) ground force [N]; n: (T, 3) moment about the world origin [N m].
+        soles, specs: sole poses and rectangles; mu: friction coefficient of the pyramids.
+        fit_weight: weight of the wrench fit against the force norm [1].
+    """
+    import cvxpy as cp
+
+    corners = _corners(soles, specs)
+    origin = 0.5 * (soles["left"].position + soles["right"].position)
+    gens = _generators(corners, origin, mu)  # (32, 6): 4 per corner, corners 0-3 left, 4-7 right
+    scale = np.r_[np.ones(3), np.full(3, 1 / LENGTH_SCALE_M)]
+    g = gens.T * scale[:, None]
+    lam = cp.Variable(len(gens), nonneg=True)
+    w = cp.Parameter(6)
+    prob = cp.Problem(cp.Minimize(fit_weight * cp.sum_squares(g @ lam - w) + cp.sum_squares(lam)))
+    f, n = np.atleast_2d(f), np.atleast_2d(n)
+    n_o = n - np.cross(origin, f)
+    lams = np.zeros((len(f), len(gens)))
+    for i in range(len(f)):
+        w.value = np.r_[f[i], n_o[i]] * scale
+        prob.solve(solver=cp.CLARABEL)
+        if lam.value is None:
+            raise RuntimeError(f"wrench distribution QP failed at sample {i}: {prob.status}")
+        lams[i] = np.maximum(lam.value, 0.0)
+    force, moment = {}, {}
+    per_side = len(gens) // 2
+    for s_i, side in enumerate(SIDES):
+        sl = slice(s_i * per_side, (s_i + 1) * per_side)
+        fk = lams[:, sl, None] * gens[None, sl, :3]  # (T, 16, 3)
+        arm = np.repeat(corners[s_i * 4:(s_i + 1) * 4], 4, axis=0) - soles[side].position  # (16, 3)
+        force[side] = fk.sum(1)
+        moment[side] = np.cross(arm[None], fk).sum(1)
+    total = np.c_[force["left"] + force["right"],
+                  sum(moment[s] + np.cross(soles[s].position - origin, force[s]) for s in SIDES)]
+    residual = np.linalg.norm((total - np.c_[f, n_o]) * scale, axis=1)
+    return WrenchDistribution(force, moment, residual)

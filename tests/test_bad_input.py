@@ -93,6 +93,16 @@ def test_non_positive_length_or_mass(tmp_path, override, key, value):
     assert f"config key '{key}' has invalid value {value}" in err and "> 0" in err
 
 
+@pytest.mark.parametrize("override,key,value,allowed", [
+    ("offline.contact_wrench_mu=0", "offline.contact_wrench_mu", "0.0", "null or 0 < mu <= 2"),
+    ("offline.collision_softness_m=0.05", "offline.collision_softness_m", "0.05", "0 <= s < offline.collision_margin_m (0.03)"),
+    ("offline.optimality_tolerance=2", "offline.optimality_tolerance", "2.0", "null or 0 < tolerance < 1"),
+])
+def test_offline_values_beyond_the_paper(tmp_path, override, key, value, allowed):
+    err = _fails(tmp_path, "stages=[offline]", override)
+    assert f"config key '{key}' has invalid value {value}" in err and allowed in err
+
+
 def test_wrong_type_is_rejected_by_the_schema(tmp_path):
     run = tmp_path / "run"
     proc = swingopt_cmd(f"hydra.run.dir={run}", "robot.racket.length=long", cwd=tmp_path)

@@ -148,6 +148,33 @@ def test_the_small_swing_is_judged_to_slip(small, nominal):
     assert fr["max_mu"] > 1.2 and fr["first_above_s"] is not None and fr["above_floor_s"] > 0.1
 
 
+def test_the_cone_split_sums_to_the_planned_wrench(small):
+    """The feed-forward's sole wrenches (corner forces in friction pyramids) add up to the plan's ground wrench
+    at the QP samples wherever the plan is inside the cone, and the left share is the left sole's f_z over f_z."""
+    import torch
+
+    from swingopt.robots import contact
+    from swingopt.robots.dynamics import RigidBodyTree
+    from swingopt.stages.validate.reference import SPLIT_RATE_HZ, cone_split
+
+    sm, ref = small
+    tree = RigidBodyTree(sm.kinematics, sm.urdf)
+    q, qd, qdd = (torch.as_tensor(a) for a in (ref.q, ref.qd, ref.qdd))
+    feet, share = cone_split(tree, q, qd, qdd, ref.soles, {s: sm.desc.soles[s] for s in ref.soles}, 0.8, ref.t)
+    with torch.no_grad():
+        f, n = contact.ground_wrench(tree, q, qd, qdd)
+    fr = plan_friction(sm, ref, 0.8)
+    k = np.arange(0, len(ref.t), int(round(1000 / SPLIT_RATE_HZ)))
+    inside = np.interp(ref.t[k], fr["t"], np.nan_to_num(fr["mu"], posinf=9.0)) < 0.75
+    assert inside.sum() > 50
+    total_f = (feet["left"][0] + feet["right"][0]).numpy()[k]
+    total_n = sum(feet[s][1].numpy()[k] + np.cross(ref.soles[s].position, feet[s][0].numpy()[k]) for s in ref.soles)
+    np.testing.assert_allclose(total_f[inside], f.numpy()[k][inside], atol=0.5)
+    np.testing.assert_allclose(total_n[inside], n.numpy()[k][inside], atol=0.5)
+    np.testing.assert_allclose(share.numpy(), (feet["left"][0][:, 2] / (total := feet["left"][0][:, 2] + feet["right"][0][:, 2])).numpy())
+    assert float(total.min()) > 0
+
+
 def test_the_gentle_plan_needs_little_friction(gentle):
     sm, ref = gentle
     fr = plan_friction(sm, ref, 0.8)

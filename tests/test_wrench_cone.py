@@ -87,3 +87,33 @@ def test_the_grid_version_rounds_the_lp_bisection_up_to_the_grid():
     finite = np.isfinite(lp)
     assert finite.sum() > 15 and np.array_equal(finite, np.isfinite(grid))
     assert np.all(grid[finite] >= lp[finite] - 1e-4) and np.all(grid[finite] <= lp[finite] + 0.01 + 1e-4)
+
+
+def test_distribution_reproduces_the_wrench_and_takes_yaw_as_a_couple():
+    """Inside the cone the two sole wrenches sum to the total; a pure yaw moment between the feet is taken
+    partly by opposite horizontal forces on them (a couple), and no sole's force leaves its friction pyramid."""
+    from swingopt.robots.wrench_cone import distribute_wrench
+
+    mid = 0.5 * (SOLES["left"].position[:2] + SOLES["right"].position[:2])
+    f, n = _at(mid, [0.0, 0.0, W])
+    n = n + np.r_[0.0, 0.0, 120.0]
+    d = distribute_wrench(f[None], n[None], SOLES, SPECS, 0.7)
+    total_f = d.force["left"][0] + d.force["right"][0]
+    total_n = sum(d.moment[s][0] + np.cross(SOLES[s].position, d.force[s][0]) for s in SOLES)
+    np.testing.assert_allclose(total_f, f, atol=0.05)
+    np.testing.assert_allclose(total_n, n, atol=0.05)
+    assert d.residual[0] < 0.05
+    fl, fr = d.force["left"][0], d.force["right"][0]
+    assert np.linalg.norm(fl[:2]) > 20 and np.dot(fl[:2], fr[:2]) < 0  # a couple of opposite horizontal forces
+    for side in SOLES:
+        fs = d.force[side][0]
+        assert fs[2] > 100 and np.abs(fs[:2]).max() <= 0.7 / np.sqrt(2) * fs[2] + 1e-6
+
+
+def test_distribution_outside_the_cone_fits_the_closest_wrench():
+    from swingopt.robots.wrench_cone import distribute_wrench
+
+    f, n = _at((0.0, 0.05), [0.9 * W, 0.0, W])  # needs mu = 1.27 > 0.7
+    d = distribute_wrench(f[None], n[None], SOLES, SPECS, 0.7)
+    fx, fz = (d.force["left"][0, i] + d.force["right"][0, i] for i in (0, 2))
+    assert d.residual[0] > 100 and fx <= 0.7 / np.sqrt(2) * fz + 1e-3  # the fit stays in the pyramids (and trades some f_z)

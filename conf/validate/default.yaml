@@ -8,6 +8,7 @@ time_scale: 1.0             # 1.3 runs the same swing 30 % faster
 settle_s: 0.3               # standing in the initial key pose before the swing
 hold_s: 0.5                 # holding the final pose after it
 feedforward: true           # inverse-dynamics torques of the plan
+feedforward_split: cone     # their ground wrench split: cone (corner forces in friction pyramids, QP) | cop (CoP near each sole centre)
 gains:                      # joint PD (stages/validate/tracking.py)
   legs: {kp: 1500.0, kd: 10.0}
   ankles: {kp: 500.0, kd: 3.0}

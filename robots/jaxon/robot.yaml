@@ -45,6 +45,13 @@ collision_pairs:
   - [RARM_LINK7, LARM_LINK4]
   - [RARM_LINK7, LARM_LINK5]
   - [RACKET, LARM_LINK4]
+  # the held left arm against the chest and itself, and the racket arm's upper arm against the lower chest: the
+  # friction-limited swing (offline=paper_cwc) went 2.2 cm into CHEST_LINK1 with LARM_LINK3 at 2.02 s (PyBullet:
+  # self_collision at 1.91 s) and came within 2-3 mm of the other two
+  - [LARM_LINK3, CHEST_LINK1]
+  - [LARM_LINK3, CHEST_LINK2]
+  - [RARM_LINK3, CHEST_LINK1]
+  - [LARM_LINK5, LARM_LINK2]
 groups:
   head: [HEAD_JOINT0, HEAD_JOINT1]
   torso: [CHEST_JOINT0, CHEST_JOINT1, CHEST_JOINT2]

@@ -175,7 +175,8 @@ def solve_offline(prob: SwingProblem, off: OfflineConf, log, zmp_fn=None, capsul
             log.info("offline: band %d/%d: soles within %.1e m / %.1e rad (%s)", k, len(bands), band, prob.s.sole_band_rad, off.solver)
         else:
             log.warning("offline: the sole constraint (Eq. 11) is OFF (offline.soles=false): the feet may move (%s)", off.solver)
-        res = solve(prob, x, max_iterations=off.max_iterations, tolerance=off.tolerance, progress_every=10)
+        res = solve(prob, x, max_iterations=off.max_iterations, tolerance=off.tolerance, progress_every=10,
+                    **optimality_options(off.solver, off.optimality_tolerance))
         log.info("offline: band %d/%d: %s, %d iterations, %d evaluations, %.1f s", k, len(bands), res.status, res.iterations, res.n_jac, res.wall_time_s)
         results.append(res)
         x = res.x

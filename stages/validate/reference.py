@@ -135,8 +135,43 @@ def leg_joint_indices(sm: SwingModel) -> dict[str, np.ndarray]:
     return {side: np.array([names.index(j) for j in sm.desc.groups[f"{side}_leg"]]) for side in SIDES}
 
 
+SPLITS = ("cone", "cop")
+"""How the feed-forward splits the planned ground wrench between the soles (``validate.feedforward_split``)."""
+SPLIT_RATE_HZ = 50.0
+"""Rate of the ``cone`` split's QPs; linear interpolation in between [Hz]."""
+
+
+def cone_split(tree: RigidBodyTree, q: torch.Tensor, qd: torch.Tensor, qdd: torch.Tensor, soles: dict[str, SolePose],
+               specs: dict, mu: float, t: np.ndarray, rate_hz: float = SPLIT_RATE_HZ) -> tuple[dict, torch.Tensor]:
+    """The ``cone`` split: corner forces inside friction pyramids of ``mu``, least squares
+    (:func:`swingopt.robots.wrench_cone.distribute_wrench`), solved at ``rate_hz`` and interpolated.
+
+    A yaw moment is taken by a couple of opposite horizontal forces on the feet as well as by each sole's
+    torsion, and no sole is asked for more torsion than its load holds; the ``cop`` split asks the nearly
+    unloaded sole for its share a_i of the yaw moment.
+
+    Returns:
+        ``{side: (force (N, 3) [N], moment about the sole centre (N, 3) [N m])}`` and the left share (N,).
+    """
+    from swingopt.robots.wrench_cone import distribute_wrench
+
+    with torch.no_grad():
+        f, n = (x.numpy() for x in contact.ground_wrench(tree, q, qd, qdd))
+    step = max(1, int(round(1 / (rate_hz * (t[1] - t[0]))))) if len(t) > 1 else 1
+    idx = np.unique(np.r_[np.arange(0, len(t), step), len(t) - 1])
+    d = distribute_wrench(f[idx], n[idx], soles, specs, mu)
+    out = {}
+    for side in SIDES:
+        parts = []
+        for arr in (d.force[side], d.moment[side]):
+            parts.append(torch.as_tensor(np.stack([np.interp(t, t[idx], arr[:, j]) for j in range(3)], 1), dtype=torch.float64))
+        out[side] = tuple(parts)
+    fz = out["left"][0][:, 2] + out["right"][0][:, 2]
+    return out, out["left"][0][:, 2] / torch.clamp(fz, min=1e-9)
+
+
 def build_reference(sm: SwingModel, spline_msg: dict, soles: dict[str, SolePose], rate_hz: float = 1000.0,
-                    time_scale: float = 1.0, chunk: int = 400) -> Reference:
+                    time_scale: float = 1.0, chunk: int = 400, split: str = "cone", split_mu: float = 0.8) -> Reference:
     """Sample the plan and everything derived from it.
 
     Args:
@@ -146,7 +181,13 @@ def build_reference(sm: SwingModel, spline_msg: dict, soles: dict[str, SolePose]
         rate_hz: control rate [Hz].
         time_scale: s > 0; s > 1 runs the same path faster.
         chunk: samples per batch of the torch computations (bounds memory).
+        split: how the feed-forward torques split the ground wrench between the soles: ``cone``
+            (:func:`cone_split`, corner forces in friction pyramids of ``split_mu``) or ``cop``
+            (:func:`sole_wrenches`, each sole's centre of pressure near its centre).
+        split_mu: friction coefficient of the ``cone`` split (the floor's).
     """
+    if split not in SPLITS:
+        raise ValueError(f"feed-forward split {split!r}: allowed {', '.join(SPLITS)}")
     km = sm.kinematics
     spline = UniformBSpline(int(spline_msg["n_ctrl"]), int(spline_msg["degree"]), float(spline_msg["duration_s"]))
     ctrl = torch.as_tensor(np.array(spline_msg["control_points"], float), dtype=torch.float64)
@@ -161,11 +202,16 @@ def build_reference(sm: SwingModel, spline_msg: dict, soles: dict[str, SolePose]
     frames = {side: sp.frame for side, sp in soles.items()}
     legs = leg_joint_indices(sm)
     out = {k: [] for k in ("tau", "zmp", "com", "share", "ss", "normal", "speed", "map_left", "map_right")}
+    if split == "cone":
+        cone_feet, cone_share = cone_split(tree, q, qd, qdd, soles, {side: sm.desc.soles[side] for side in SIDES}, split_mu, t)
     with torch.no_grad():
         for a in range(0, n, chunk):
             sl = slice(a, min(n, a + chunk))
             qs, qds, qdds = q[sl], qd[sl], qdd[sl]
-            feet, share = sole_wrenches(tree, qs, qds, qdds, soles)
+            if split == "cone":
+                feet, share = {side: (cone_feet[side][0][sl], cone_feet[side][1][sl]) for side in SIDES}, cone_share[sl]
+            else:
+                feet, share = sole_wrenches(tree, qs, qds, qdds, soles)
             out["tau"].append(contact.joint_torques(tree, qs, qds, qdds, feet, frames, centers=soles))
             out["zmp"].append(zmp(tree, qs, qds, qdds))
             out["com"].append(center_of_mass(tree, qs))

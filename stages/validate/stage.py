@@ -140,7 +140,8 @@ class ValidateStage(Stage):
         sm = build_swing_model(ctx.conf.robot, urdf=urdf)
         support = off.first("/offline/support")
         spline = off.first("/offline/spline")
-        ref = build_reference(sm, spline, sole_poses(support, sm), rate_hz=1 / v.time_step_s, time_scale=v.time_scale)
+        ref = build_reference(sm, spline, sole_poses(support, sm), rate_hz=1 / v.time_step_s, time_scale=v.time_scale,
+                              split=v.feedforward_split, split_mu=v.friction_mu)
         ctx.log.info("validate: plan t_h = %.3f s, t_f = %.2f s (time scale %.2f), %.2f m/s at t_h planned",
                      ref.hit_time_s, ref.duration_s, v.time_scale, float(ref.normal_speed[ref.index(ref.hit_time_s)]))
         friction = plan_friction(sm, ref, v.friction_mu)
