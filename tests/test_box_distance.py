@@ -89,18 +89,29 @@ def _near_keys(keys: torch.Tensor, n: int, scale: float, seed: int) -> torch.Ten
     return torch.tensor(q)
 
 
-def test_boxes_are_no_farther_than_the_capsules_inside_them(jaxon):
+def test_boxes_are_no_farther_than_the_capsules_beyond_their_protrusion(jaxon):
+    """Each capsule lies in its link's largest box except along the box's smaller cross-section side, where it
+    sticks out by p = r - s_min / 2 (r is the larger half cross-section), so d_box <= d_capsule + p_a + p_b."""
+    from swingopt.robots.geometry import urdf_boxes
+
     boxes, capsules, keys = jaxon
+    largest = {}
+    for b in urdf_boxes(boxes.urdf):
+        if b.link not in largest or np.prod(b.size) > np.prod(largest[b.link].size):
+            largest[b.link] = b
+    protrusion = {}
+    for link, b in largest.items():
+        others = np.delete(np.asarray(b.size, float), int(np.argmax(b.size)))
+        protrusion[link] = float(others.max() - others.min()) / 2
+    slack = np.array([protrusion[a] + protrusion[b] for a, b in boxes.pairs])
     q = _near_keys(keys, 30, 0.1, 1)
     d, c = boxes(q).numpy(), capsules(q).numpy()
-    # the racket head's capsule (radius = its larger half cross-section, 12.5 cm) sticks out of the 2 cm plate,
-    # so the inclusion holds only for the body links, whose boxes have near-square cross-sections
-    body = np.array(["RACKET" not in n for n in boxes.names])
-    near = (c < boxes.query_distance_m - 0.05) & body[None, :]
+    near = c < boxes.query_distance_m - 0.05
     assert near.sum() > 300
-    assert np.all(d[near] <= c[near] + 1e-6)
-    # the box corners stick out of the capsules: some pair is >= 5 cm closer as boxes
-    assert (c - d)[near].max() > 0.05
+    assert np.all((d <= c + slack[None, :] + 1e-6)[near])
+    # where both boxes are near-square the bound is tight: some pair is >= 5 cm closer as boxes (the box corners)
+    square = slack < 0.025
+    assert square.sum() >= 5 and (c - d)[near & square[None, :]].max() > 0.05
 
 
 def test_key_pose_box_distances(jaxon):

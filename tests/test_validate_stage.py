@@ -28,7 +28,7 @@ from swingopt.stages.validate.stage import plan_friction
 
 SMALL = (
     "stages=[offline]", "offline.n_ctrl=11", "offline.grid_rate_hz=10", "offline.sole_band_m=1e-3", "offline.sole_band_rad=2e-3",
-    "offline.band_schedule=[]", "offline.max_sole_drift_m=5e-3", "offline.max_sole_drift_rad=1e-2", "offline.refinements=3",
+    "offline.band_schedule=[]", "offline.max_sole_drift_m=5e-3", "offline.max_sole_drift_rad=1e-2", "offline.refinements=5",
     "offline.sample_rate_hz=100", "offline.render=false", "keypose.render=false",
 )
 QUIET = dict(progress_every_s=0.0)
@@ -47,10 +47,11 @@ def one_torch_thread():
 
 @pytest.fixture(scope="module")
 def plans(tmp_path_factory) -> dict[str, Path]:
-    """offline.mcap of the small problem, with the feet constraint (``soles``) and without it (``no_soles``)."""
+    """offline.mcap of the small problem, with the feet constraint (``soles``), without it (``no_soles``), and with
+    the soles' contact wrench cone (``cwc``: offline=paper_cwc)."""
     base = tmp_path_factory.mktemp("validate")
     env = {**os.environ, "HYDRA_FULL_ERROR": "1"}
-    runs = {"soles": (), "no_soles": ("offline.soles=false",)}
+    runs = {"soles": (), "no_soles": ("offline.soles=false",), "cwc": ("offline=paper_cwc",)}
     procs = {name: subprocess.Popen([sys.executable, "-m", "swingopt.pipeline.cli", f"hydra.run.dir={base / name}", *SMALL, *extra],
                                     cwd=base, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
              for name, extra in runs.items()}
@@ -173,6 +174,24 @@ def test_the_cone_split_sums_to_the_planned_wrench(small):
     np.testing.assert_allclose(total_n[inside], n.numpy()[k][inside], atol=0.5)
     np.testing.assert_allclose(share.numpy(), (feet["left"][0][:, 2] / (total := feet["left"][0][:, 2] + feet["right"][0][:, 2])).numpy())
     assert float(total.min()) > 0
+
+
+def test_an_optimised_friction_limited_plan_succeeds(plans):
+    """The small problem with the contact wrench cone (mu 0.7): the certificate holds it within the floor's 0.8, and
+    PyBullet runs it without fall, slip or self-collision at the planned speed; with the feed-forward's old CoP split
+    (each sole's share of the yaw moment) the same plan misses, and 30 % faster it slips."""
+    sm, ref = _load(plans["cwc"])
+    fr = plan_friction(sm, ref, 0.8)
+    assert fr["max_mu"] <= 0.71 and fr["first_above_s"] is None
+    res = simulate(sm, ref, RunSpec(**QUIET))
+    s = res.summary
+    assert res.verdict.success, res.verdict
+    assert abs(s["speed_error_at_hit"]) < 0.05 and s["speed_at_hit_m_s"] > 8.0
+    assert s["min_zmp_margin_m"] > 0 and not res.self_contacts and max(s["max_slip_m"].values()) < 0.01
+    cop = build_reference(sm, read_artefact(plans["cwc"]).first("/offline/spline"), ref.soles, split="cop")
+    assert not simulate(sm, cop, RunSpec(**QUIET)).verdict.success
+    _, fast = _load(plans["cwc"], time_scale=1.3)
+    assert simulate(sm, fast, RunSpec(**QUIET)).verdict.cause == "slip"
 
 
 def test_the_gentle_plan_needs_little_friction(gentle):

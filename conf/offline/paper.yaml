@@ -17,15 +17,17 @@ soles: true               # Eq. 11 (false: the feet constraint removed)
 zmp: true
 collision: true
 collision_geometry: boxes     # Eq. 13 on the URDF boxes PyBullet collides | capsules (inside each link's main box): docs/offline.md
+collision_softness_m: 0.005   # smooth minimum over a link pair's box pairs (robots/box_distance.py); 0: the exact, kinked minimum
 # beyond the paper (conf/offline/extended.yaml switches them on)
 torque_limit_fraction: null
 torque_screen: 0.25       # torque rows start with the joints above 25 % of their limit; the exchange adds the others
 friction_mu: null
 yaw_moment: false
+contact_wrench_mu: null   # conf/offline/paper_cwc.yaml: the soles' contact wrench cone
 solver: casadi_ipopt      # chosen by measurement: docs/solver_choice.md
 refine_solver: snopt      # the exchange re-solves (warm-started): docs/solver_choice.md
 max_iterations: 300
-refinements: 3
+refinements: 5             # with the 18 pairs 3 exchange rounds left LARM_LINK3-CHEST_LINK1 2.5 mm short of the tolerance
 refine_optimality_tolerance: 1.0e-4  # re-solves near the optimum: feasibility stays 1e-6
 refine_trigger: 0.5        # refine where a dense-grid violation exceeds half its tolerance
 tolerance: 1.0e-6          # IPOPT tol / constr_viol_tol; SNOPT major feasibility / optimality tolerance

@@ -10,5 +10,3 @@ defaults:
 preset: paper_cwc
 contact_wrench_mu: 0.7   # below the validation floor's 0.8
 optimality_tolerance: 1e-4   # IPOPT reached the optimum (15.06 m/s) in ~130 iterations, then stalled at 1e-6 up to the limit
-collision_softness_m: 0.005  # smooth minimum over the racket's and forearms' box pairs (robots/box_distance.py)
-refinements: 5

@@ -8,11 +8,16 @@ vectorised over the whole swing, before the simulation starts:
   1.3 = "30 % faster"), so ``qd_s = s qd`` and ``qdd_s = s^2 qdd``;
 * the feed-forward joint torques tau_ff (N, 33) by backward Newton-Euler
   (:func:`swingopt.robots.contact.joint_torques`) with the planned ground wrench split
-  between the soles so that each sole's centre of pressure lies near its own centre
-  (:func:`sole_wrenches`; the split of :func:`swingopt.robots.contact.foot_wrenches`
-  puts both centres of pressure at the total ZMP, between the feet, which asks the
-  ankle-roll joints for 72-83 % of their peak torque while standing still and rolls
-  the feet over in the first steps);
+  between the soles. ``split="cone"`` (default, :func:`cone_split`): least-squares corner
+  forces inside the floor's friction pyramids, so a yaw moment is taken partly as a couple
+  of opposite horizontal forces on the feet and no lightly loaded sole is asked for more
+  torsion than its load holds. ``split="cop"`` (:func:`sole_wrenches`): each sole's
+  centre of pressure near its own centre and the yaw moment shared by the load shares
+  (the friction-limited paper_cwc swing slips at 0.81 s with it: its left sole, carrying
+  about 140 N, is asked for its load share of the yaw moment). The split of
+  :func:`swingopt.robots.contact.foot_wrenches` puts both centres of pressure at the
+  total ZMP, between the feet, which asks the ankle-roll joints for 72-83 % of their
+  peak torque while standing still;
 * the planned ZMP (full dynamics, :func:`swingopt.robots.dynamics.zmp`), COM and its
   velocity, and the left sole's share of the vertical force;
 * the racket sweet spot, its face normal n and the normal speed n^T J qd;
