@@ -109,6 +109,7 @@ class OfflineConf:
     soles: bool = True  # Eq. 11 (off: a plan with the feet constraint removed, e.g. to show the validator says no)
     zmp: bool = True
     collision: bool = True
+    extra_collision_pairs: list[list[str]] = field(default_factory=list)  # Eq. 13 pairs beyond robot.yaml collision_pairs, e.g. [[RACKET, LARM_LINK6]]
     collision_softness_m: float = 0.0  # boxes: s of the soft minimum over a link pair's box pairs [m] (0: exact min; robots/box_distance.py)
     collision_geometry: str = "boxes"  # Eq. 13 distance: capsules (inside each link's main box) | boxes (the URDF boxes PyBullet collides; docs/offline.md)
     torque_limit_fraction: Optional[float] = None  # beyond the paper: |tau_j| <= fraction * peak torque (null: off)
@@ -341,6 +342,9 @@ def validate(cfg: DictConfig | SwingoptConf) -> SwingoptConf:
         raise ConfigError("offline.band_schedule", list(off.band_schedule), "positive band widths [m]")
     from swingopt.stages.offline.backends_registry import backend_names
 
+    for pair in off.extra_collision_pairs:
+        if len(pair) != 2 or pair[0] == pair[1]:
+            raise ConfigError("offline.extra_collision_pairs", list(off.extra_collision_pairs), "a list of [link_a, link_b] pairs of two different links")
     if not 0 <= off.collision_softness_m < off.collision_margin_m:
         raise ConfigError("offline.collision_softness_m", off.collision_softness_m,
                           f"0 <= s < offline.collision_margin_m ({off.collision_margin_m})")

@@ -103,6 +103,11 @@ def test_offline_values_beyond_the_paper(tmp_path, override, key, value, allowed
     assert f"config key '{key}' has invalid value {value}" in err and allowed in err
 
 
+def test_extra_collision_pair_with_an_unknown_link(tmp_path):
+    err = _fails(tmp_path, "stages=[offline]", "offline.extra_collision_pairs=[[RACKET,LARM_LINK9]]")
+    assert "config key 'offline.extra_collision_pairs'" in err and "unknown link 'LARM_LINK9'" in err and "LARM_LINK7" in err
+
+
 def test_wrong_type_is_rejected_by_the_schema(tmp_path):
     run = tmp_path / "run"
     proc = swingopt_cmd(f"hydra.run.dir={run}", "robot.racket.length=long", cwd=tmp_path)

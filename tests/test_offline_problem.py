@@ -303,3 +303,14 @@ def test_structural_pattern_covers_every_collision_jacobian_entry(setup):
         xp[-1] = x[-1]
         jac = prob.collision(prob.unpack(xp)[0]).jac
         assert not np.any((jac != 0) & ~rows)
+
+
+def test_extra_collision_pairs_join_the_family(swing_model, setup):
+    """offline.extra_collision_pairs adds pairs to robot.yaml's (a repeated pair, in either order, is kept once)."""
+    _, _, _, keys, soles, x = setup
+    extra = [["RACKET", "LARM_LINK6"], ["LARM_LINK6", "RACKET"], ["RARM_LINK5", "CHEST_LINK2"]]
+    prob, _, pairs = build_problem(swing_model, keys, soles, OfflineConf(grid_rate_hz=2.0, extra_collision_pairs=extra))
+    base = [f"{a}-{b}" for a, b in swing_model.desc.collision_pairs]
+    assert pairs.names == base + ["RACKET-LARM_LINK6"]
+    fam = prob.collision(prob.unpack(x)[0])
+    assert len(fam.values) == len(prob.family_grid("collision")[0]) * (len(base) + 1)

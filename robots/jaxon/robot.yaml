@@ -34,8 +34,8 @@ collision_pairs:
   - [RACKET, BODY]
   # beyond the paper's pairs: the racket arm passes the held left arm in the follow-through
   # (an optimum without these pairs went 10 cm through LARM_LINK3 / LARM_LINK4). RACKET against
-  # LARM_LINK5..7 (the extended swing's racket met LARM_LINK6 in PyBullet at 1.93 s) stalled IPOPT on
-  # the non-smooth minimum over the racket's 3 x 4 box pairs: needs a smooth multi-box distance first. Not here:
+  # LARM_LINK5..7 (the extended swing's racket met them in PyBullet) is in conf/offline/extended.yaml's
+  # extra_collision_pairs: here they made the small test problem's exchange end 4 mm short. Not here:
   # RARM_LINK3-CHEST_LINK2, whose boxes overlap by 2.85 cm in Table I's hitting pose itself
   # (the figures' bounding boxes over-approximate the upper arm and the chest there).
   - [RARM_LINK5, LARM_LINK3]

@@ -18,7 +18,7 @@ import torch
 
 from swingopt.pipeline.artefacts import ArtefactWriter
 from swingopt.pipeline.config import OfflineConf, SwingoptConf
-from swingopt.pipeline.errors import InfeasibleError, SolverError
+from swingopt.pipeline.errors import ConfigError, InfeasibleError, SolverError
 from swingopt.pipeline.foxglove import add_foxglove_channels
 from swingopt.robots.assembly import SWEET_SPOT_FRAME
 from swingopt.robots.box_distance import BoxPairDistances
@@ -102,14 +102,34 @@ def extended_families(sm: SwingModel, tree: RigidBodyTree, soles: dict[str, Sole
     return fams
 
 
+def collision_pairs(sm: SwingModel, off: OfflineConf) -> list[tuple[str, str]]:
+    """Eq. 13's link pairs: robot.yaml ``collision_pairs`` plus ``offline.extra_collision_pairs`` (duplicates dropped).
+
+    Raises:
+        ConfigError: an extra pair names a link the robot does not have (the message lists the links).
+    """
+    links = set(sm.kinematics.link_names)
+    out = [tuple(p) for p in sm.desc.collision_pairs]
+    seen = {frozenset(p) for p in out}
+    for a, b in off.extra_collision_pairs:
+        for link in (a, b):
+            if link not in links:
+                raise ConfigError("offline.extra_collision_pairs", [a, b], sorted(links), f"unknown link {link!r}")
+        if frozenset((a, b)) not in seen:
+            seen.add(frozenset((a, b)))
+            out.append((a, b))
+    return out
+
+
 def build_problem(sm: SwingModel, key_q: np.ndarray, soles: dict[str, SolePose], off: OfflineConf) -> tuple[SwingProblem, RigidBodyTree, PairDistances]:
     """The NLP with full-dynamics ZMP, pair distances (``off.collision_geometry``: capsules or PyBullet's URDF
     boxes) and the switched-on families beyond the paper."""
     tree = RigidBodyTree(sm.kinematics, sm.urdf)
+    names = collision_pairs(sm, off)
     if off.collision_geometry == "boxes":
-        pairs = BoxPairDistances(sm.kinematics, sm.urdf, list(sm.desc.collision_pairs), softness_m=off.collision_softness_m)
+        pairs = BoxPairDistances(sm.kinematics, sm.urdf, names, softness_m=off.collision_softness_m)
     else:
-        pairs = PairDistances(sm.kinematics, sm.urdf, list(sm.desc.collision_pairs))
+        pairs = PairDistances(sm.kinematics, sm.urdf, names)
     prob = SwingProblem(sm, key_q, soles, problem_settings(off), zmp_fn=lambda q, qd, qdd: zmp(tree, q, qd, qdd),
                         capsule_fn=pairs, pair_names=pairs.names, extra_families=extended_families(sm, tree, soles, off))
     return prob, tree, pairs
@@ -239,6 +259,8 @@ class OfflineStage(Stage):
 
     def preflight(self, conf: SwingoptConf) -> None:
         problem_settings(conf.offline)
+        if conf.offline.extra_collision_pairs:  # unknown links fail before any stage runs
+            collision_pairs(build_swing_model(conf.robot), conf.offline)
 
     def run(self, ctx: StageContext, out: ArtefactWriter) -> None:
         off = ctx.conf.offline
