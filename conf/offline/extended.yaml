@@ -9,5 +9,8 @@ torque_limit_fraction: 0.8   # |tau_j| <= 0.8 x the figures' peak torque, from i
 friction_mu: 0.5             # below the validation floor's 0.8
 yaw_moment: true             # |n_z| <= mu f_z rho per sole
 refine_solver: casadi_ipopt  # warm-started from the previous primal-dual point: SNOPT's QPs stalled on the dense torque / yaw rows
-collision_geometry: capsules  # with boxes the exchange ended 0.44 mm beyond the 1 mm collision tolerance after 3 rounds
-                              # (non-smooth box minimum + yaw rows); the validator still collides the URDF boxes
+collision_geometry: boxes     # with the soft box minimum (paper.yaml); on capsules the plan's racket met LARM_LINK5 in PyBullet
+extra_collision_pairs:        # this swing's racket passes the held left forearm in the follow-through (PyBullet: RACKET /
+  - [RACKET, LARM_LINK5]      # LARM_LINK5 at 1.596 s without these pairs); the paper presets do not come near it
+  - [RACKET, LARM_LINK6]
+  - [RACKET, LARM_LINK7]
