@@ -13,8 +13,8 @@ vectorised over the whole swing, before the simulation starts:
   of opposite horizontal forces on the feet and no lightly loaded sole is asked for more
   torsion than its load holds. ``split="cop"`` (:func:`sole_wrenches`): each sole's
   centre of pressure near its own centre and the yaw moment shared by the load shares
-  (the friction-limited paper_cwc swing slips at 0.81 s with it: its left sole, carrying
-  about 140 N, is asked for its load share of the yaw moment). The split of
+  (the friction-limited paper_cwc swing slips at 0.73 s with it: a lightly loaded sole
+  is asked for its load share of the yaw moment). The split of
   :func:`swingopt.robots.contact.foot_wrenches` puts both centres of pressure at the
   total ZMP, between the feet, which asks the ankle-roll joints for 72-83 % of their
   peak torque while standing still;
@@ -160,11 +160,11 @@ def cone_split(tree: RigidBodyTree, q: torch.Tensor, qd: torch.Tensor, qdd: torc
     """
     from swingopt.robots.wrench_cone import distribute_wrench
 
-    with torch.no_grad():
-        f, n = (x.numpy() for x in contact.ground_wrench(tree, q, qd, qdd))
     step = max(1, int(round(1 / (rate_hz * (t[1] - t[0]))))) if len(t) > 1 else 1
     idx = np.unique(np.r_[np.arange(0, len(t), step), len(t) - 1])
-    d = distribute_wrench(f[idx], n[idx], soles, specs, mu)
+    with torch.no_grad():
+        f, n = (x.numpy() for x in contact.ground_wrench(tree, q[idx], qd[idx], qdd[idx]))
+    d = distribute_wrench(f, n, soles, specs, mu)
     out = {}
     for side in SIDES:
         parts = []

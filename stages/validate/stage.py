@@ -44,8 +44,8 @@ def plan_friction(sm, ref, floor_mu: float, rate_hz: float = FRICTION_RATE_HZ) -
     with the floor's. A plan that needs more than the floor gives will slip or tip.
 
     Returns:
-        ``floor_mu``, ``max_mu`` (inf: no mu up to 3 holds it: the ZMP leaves the soles or the
-        yaw moment is beyond any friction), ``max_time_s``, ``above_floor_s`` (time the plan needs
+        ``floor_mu``, ``max_mu`` (inf: no mu up to 3 holds it, or none does because the ZMP
+        leaves the soles), ``max_time_s``, ``above_floor_s`` (time the plan needs
         more than the floor [s]), ``first_above_s`` (or None), and the series ``t`` [s], ``mu``.
     """
     import torch
