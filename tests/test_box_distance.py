@@ -126,6 +126,16 @@ def test_key_pose_box_distances(jaxon):
     assert d[2].min() == pytest.approx(0.0377, abs=1e-3)  # final: RARM_LINK3-CHEST_LINK2
 
 
+def _central_differences(distances, q: torch.Tensor, h: float = 1e-6) -> torch.Tensor:
+    """(T, n_pairs, n_dof) central differences of ``distances(q)`` in every DoF of q (T, n_dof)."""
+    cols = []
+    for i in range(q.shape[1]):
+        e = torch.zeros(q.shape[1], dtype=DT)
+        e[i] = h
+        cols.append((distances(q + e) - distances(q - e)) / (2 * h))
+    return torch.stack(cols, -1)
+
+
 def test_jacobian_matches_central_differences(jaxon):
     boxes, _, keys = jaxon
     q = _near_keys(keys, 4, 0.05, 2)
@@ -134,12 +144,7 @@ def test_jacobian_matches_central_differences(jaxon):
     assert torch.allclose(d, boxes(q))
     cols = (d < boxes.query_distance_m).numpy()
     assert cols.sum() > 30
-    h = 1e-6
-    fd = torch.zeros_like(jac)
-    for i in range(q.shape[1]):
-        e = torch.zeros(q.shape[1], dtype=DT)
-        e[i] = h
-        fd[:, :, i] = (boxes(q + e) - boxes(q - e)) / (2 * h)
+    fd = _central_differences(boxes, q)
     err = (fd - jac).abs().numpy()[cols]
     assert err.max() < 1e-4, err.max()
     assert jac.abs().numpy()[cols].max() > 0.1  # not trivially zero
@@ -161,12 +166,7 @@ def test_soft_minimum_bounds_and_jacobian(swing_model, jaxon):
     assert near.sum() >= 6
     gap = (d_hard - d_soft).numpy()[near]
     assert np.all(gap >= -1e-12) and np.all(gap <= s * np.log(16) + 1e-12) and gap.max() > 1e-4  # strictly soft somewhere
-    h = 1e-6
-    fd = torch.zeros_like(jac)
-    for i in range(q.shape[1]):
-        e = torch.zeros(q.shape[1], dtype=DT)
-        e[i] = h
-        fd[:, :, i] = (soft(q + e) - soft(q - e)) / (2 * h)
+    fd = _central_differences(soft, q)
     err = (fd - jac).abs().numpy()[near]
     assert err.max() < 1e-4, err.max()
     with pytest.raises(ValueError, match="softness_m"):
