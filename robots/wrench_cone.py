@@ -64,13 +64,11 @@ class ContactWrenchCone:
     Attributes:
         faces: (n_faces, 6) unit rows a; a wrench (f [N], n about ``origin`` [N m]) is inside when
             a . (f, n / L) <= 0 for every row (L = :data:`LENGTH_SCALE_M`).
-        generators: (32, 6) the cone's generators (f, n about ``origin``).
         origin: (3,) moment reference point [m]: midway between the sole centres.
         mu: friction coefficient of the pyramids' circumscribing cone.
     """
 
     faces: np.ndarray
-    generators: np.ndarray
     origin: np.ndarray
     mu: float
 
@@ -93,7 +91,7 @@ class ContactWrenchCone:
             row = np.array([a[0], a[1], b, a[2], a[3], a[4]])
             rows.append(row / np.linalg.norm(row))
         faces = np.unique(np.round(np.array(rows), 10), axis=0)
-        return cls(faces=faces, generators=gens, origin=origin, mu=float(mu))
+        return cls(faces=faces, origin=origin, mu=float(mu))
 
     def margins(self, f: torch.Tensor, n: torch.Tensor) -> torch.Tensor:
         """Margins (T, n_faces) [N] of ground wrenches: >= 0 inside the cone.
@@ -119,18 +117,6 @@ class ContactWrenchCone:
             softness_n: s [N].
         """
         return -softness_n * torch.logsumexp(-self.margins(f, n) / softness_n, dim=-1)
-
-    def face_matrix(self) -> torch.Tensor:
-        """(n_faces, 6) rows M with margins = M (f, n) for f [N] and n about the world origin [N m].
-
-        -a . (f, (n - o x f) / L) written as one linear map of (f, n): the moment of f about o
-        is -o x f = [o]x^T f, so the force columns pick up -a_n [o]x^T / L."""
-        a = torch.as_tensor(self.faces, dtype=torch.float64)
-        o = self.origin
-        skew = torch.as_tensor([[0.0, -o[2], o[1]], [o[2], 0.0, -o[0]], [-o[1], o[0], 0.0]], dtype=torch.float64)
-        a_f, a_n = a[:, :3], a[:, 3:] / LENGTH_SCALE_M
-        # n_o = n - o x f = n - skew f  ->  a_n . n_o = a_n n - a_n skew f
-        return -torch.cat([a_f - a_n @ skew, a_n], 1)
 
     def contains(self, f: np.ndarray, n: np.ndarray, tol: float = 1e-9) -> np.ndarray:
         """(T,) whether each wrench lies inside the cone (margins >= -tol [N])."""

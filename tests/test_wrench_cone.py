@@ -1,11 +1,10 @@
 """Tests for swingopt.robots.wrench_cone: the face form (Qhull) against the span form (an LP), a closed form
-of the friction a sliding push needs, and the linear map the offline family uses."""
+of the friction a sliding push needs, the grid certificate against the LP bisection, the corner-force split."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
-import torch
 
 from swingopt.robots.description import SoleSpec
 from swingopt.robots.support import SolePose
@@ -36,6 +35,7 @@ def test_face_form_agrees_with_the_span_form_on_random_wrenches():
         assert face == lp
         inside += lp
     assert 30 < inside < 270  # both outcomes were exercised
+    assert cone.faces.shape[1] == 6 and len(cone.faces) >= 20
 
 
 def test_a_sliding_push_needs_sqrt2_f_over_w():
@@ -62,15 +62,6 @@ def test_a_yaw_couple_between_the_feet_counts():
     n = n + np.r_[0.0, 0.0, 150.0]  # 150 N m; one sole with all the load: mu W rho ~ 0.8 * 1100 * 0.08 = 70 N m
     assert cone.contains(f, n)[0]
     assert not cone.contains(f, n + np.r_[0.0, 0.0, 400.0])[0]
-
-
-def test_face_matrix_is_the_margins_as_one_linear_map():
-    cone = ContactWrenchCone.of(SOLES, SPECS, 0.6)
-    rng = np.random.default_rng(0)
-    f = torch.as_tensor(np.c_[rng.normal(0, 100, (20, 2)), rng.uniform(500, 1200, 20)])
-    n = torch.as_tensor(rng.normal(0, 200, (20, 3)))
-    np.testing.assert_allclose((torch.cat([f, n], 1) @ cone.face_matrix().T).numpy(), cone.margins(f, n).numpy(), atol=1e-9)
-    assert cone.faces.shape[1] == 6 and len(cone.faces) >= 20
 
 
 def test_bad_friction_is_rejected():

@@ -10,7 +10,7 @@ from __future__ import annotations
 import logging
 import time
 from collections import deque
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 import pybullet as p
@@ -398,8 +398,6 @@ def simulate(sm: SwingModel, ref: Reference, spec: RunSpec) -> RunResult:
                                  "exit_direction": (v / np.linalg.norm(v)).tolist(),
                                  "exit_elevation_deg": float(np.degrees(np.arcsin(v[2] / np.linalg.norm(v)))),
                                  "exit_azimuth_deg": float(np.degrees(np.arctan2(v[1], v[0])))})
-        swing_s = max(0.0, float(arrays["t"][-1]))
-        n_swing_steps = steps_done - n_settle
         return RunResult(
             spec=spec, verdict=monitor.verdict(), failures=[vars(f) for f in monitor.failures], arrays=arrays, summary=summary,
             self_contacts=monitor.self_contacts, non_sole_contacts=monitor.non_sole_contacts,
