@@ -9,4 +9,4 @@ defaults:
 
 preset: paper_cwc
 contact_wrench_mu: 0.7   # below the validation floor's 0.8
-optimality_tolerance: 1e-4   # IPOPT reached the optimum (15.06 m/s) in ~130 iterations, then stalled at 1e-6 up to the limit
+optimality_tolerance: 1e-4   # at 1e-6 IPOPT reached the optimum in ~130 iterations, then dithered to the 300-iteration limit (262 s)
