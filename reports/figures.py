@@ -15,6 +15,8 @@ from typing import Any
 import numpy as np
 import plotly.graph_objects as go
 
+from swingopt.robots.rotations import quat_to_matrix
+
 PLOT_CONFIG: dict[str, Any] = {"displaylogo": False, "responsive": True}
 """Plotly config used for every figure of a report."""
 
@@ -39,26 +41,6 @@ def figure_html(fig: go.Figure) -> str:
         A ``<div>`` holding a ``plotly-graph-div`` and the script that draws it.
     """
     return fig.to_html(full_html=False, include_plotlyjs=False, config=PLOT_CONFIG)
-
-
-def quat_to_matrix(quat_xyzw: Sequence[float]) -> np.ndarray:
-    """Return the 3x3 rotation matrix of a quaternion ``(x, y, z, w)`` (normalised first).
-
-    Raises:
-        ValueError: the quaternion has zero norm.
-    """
-    q = np.asarray(quat_xyzw, float)
-    n = np.linalg.norm(q)
-    if n == 0.0:
-        raise ValueError(f"quaternion {list(quat_xyzw)} has zero norm")
-    x, y, z, w = q / n
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-        ]
-    )
 
 
 def box_vertices(center: Sequence[float], rotation: np.ndarray, size: Sequence[float]) -> np.ndarray:

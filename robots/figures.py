@@ -193,10 +193,3 @@ def axis_angle_matrix(axis, angle: float) -> np.ndarray:
     k = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
     return np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * (k @ k)
 
-
-def matrix_to_rpy(r: np.ndarray) -> tuple[float, float, float]:
-    """URDF roll-pitch-yaw [rad] of a rotation matrix, R = Rz(yaw) Ry(pitch) Rx(roll)."""
-    pitch = float(np.arctan2(-r[2, 0], np.hypot(r[0, 0], r[1, 0])))
-    if abs(np.cos(pitch)) < 1e-9:  # gimbal lock: put everything in yaw
-        return 0.0, pitch, float(np.arctan2(-r[0, 1], r[1, 1]))
-    return float(np.arctan2(r[2, 1], r[2, 2])), pitch, float(np.arctan2(r[1, 0], r[0, 0]))

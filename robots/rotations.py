@@ -1,4 +1,7 @@
-"""Rotation helpers in torch (float64, batched over leading dimensions).
+"""Rotation helpers (float64, batched over leading dimensions): the project's one definition of each.
+
+``matrix_to_rpy`` and ``quat_to_matrix`` take numpy arrays or torch tensors and return the same kind;
+the rest are torch (differentiable).
 
 Root orientation convention (the root's 6 DoF are ``root_x, root_y, root_z,
 root_roll, root_pitch, root_yaw``): R = Rz(yaw) Ry(pitch) Rx(roll), the URDF
@@ -7,7 +10,12 @@ roll-pitch-yaw convention, in the world frame.
 
 from __future__ import annotations
 
+from typing import TypeVar
+
+import numpy as np
 import torch
+
+Array = TypeVar("Array", np.ndarray, torch.Tensor)
 
 
 def rpy_to_matrix(rpy: torch.Tensor) -> torch.Tensor:
@@ -20,12 +28,41 @@ def rpy_to_matrix(rpy: torch.Tensor) -> torch.Tensor:
     return torch.stack([row0, row1, row2], -2)
 
 
-def matrix_to_rpy(m: torch.Tensor) -> torch.Tensor:
-    """Roll-pitch-yaw (..., 3) [rad] of rotation matrices (..., 3, 3), away from pitch = ±90°."""
-    pitch = torch.atan2(-m[..., 2, 0], torch.hypot(m[..., 0, 0], m[..., 1, 0]))
-    roll = torch.atan2(m[..., 2, 1], m[..., 2, 2])
-    yaw = torch.atan2(m[..., 1, 0], m[..., 0, 0])
-    return torch.stack([roll, pitch, yaw], -1)
+def matrix_to_rpy(m: Array) -> Array:
+    """Roll-pitch-yaw (..., 3) [rad] of rotation matrices (..., 3, 3), R = Rz(yaw) Ry(pitch) Rx(roll).
+
+    Takes a numpy array or a torch tensor and returns the same kind. At pitch = ±90° (gimbal
+    lock, |cos pitch| < 1e-9) roll is 0 and the whole rotation about z goes into yaw.
+    """
+    if isinstance(m, torch.Tensor):
+        atan2, hypot, where, stack = torch.atan2, torch.hypot, torch.where, torch.stack
+    else:
+        m = np.asarray(m, dtype=float)
+        atan2, hypot, where, stack = np.arctan2, np.hypot, np.where, np.stack
+    pitch = atan2(-m[..., 2, 0], hypot(m[..., 0, 0], m[..., 1, 0]))
+    lock = abs(m[..., 0, 0]) + abs(m[..., 1, 0]) < 1e-9
+    roll = where(lock, 0.0 * pitch, atan2(m[..., 2, 1], m[..., 2, 2]))
+    yaw = where(lock, atan2(-m[..., 0, 1], m[..., 1, 1]), atan2(m[..., 1, 0], m[..., 0, 0]))
+    return stack([roll, pitch, yaw], -1)
+
+
+def quat_to_matrix(quat_xyzw: Array) -> Array:
+    """Rotation matrices (..., 3, 3) of quaternions (..., 4) ``(x, y, z, w)``, normalised first.
+
+    Raises:
+        ValueError: a quaternion has zero norm.
+    """
+    is_torch = isinstance(quat_xyzw, torch.Tensor)
+    q = quat_xyzw if is_torch else np.asarray(quat_xyzw, dtype=float)
+    n = (q * q).sum(-1) ** 0.5
+    if bool((n == 0).any()):
+        raise ValueError(f"quaternion {q.tolist()} has zero norm")
+    x, y, z, w = (q / n[..., None]).unbind(-1) if is_torch else np.moveaxis(q / n[..., None], -1, 0)
+    rows = [[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]]
+    stack = torch.stack if is_torch else np.stack
+    return stack([stack(r, -1) for r in rows], -2)
 
 
 def rpy_rate_basis(rpy: torch.Tensor) -> torch.Tensor:

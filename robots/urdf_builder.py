@@ -28,7 +28,8 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from swingopt.robots.figures import RobotFigures, axis_angle_matrix, load_figures, matrix_to_rpy
+from swingopt.robots.figures import RobotFigures, axis_angle_matrix, load_figures
+from swingopt.robots.rotations import matrix_to_rpy
 
 GROUP_COLORS = {
     "HEAD": (0.85, 0.85, 0.88, 1.0),

@@ -35,7 +35,7 @@ from swingopt.robots.loader import SwingModel, build_swing_model
 from swingopt.robots.racket_ik import sole_targets
 from swingopt.robots.support import SolePose, SupportPolygon
 from swingopt.stages.base import Stage, StageContext
-from swingopt.stages.scene import scene_message, tf_message
+from swingopt.robots.scene import scene_message, tf_message
 
 POSE_TOPIC = "/keypose/poses"
 SUPPORT_TOPIC = "/keypose/support"
@@ -260,7 +260,7 @@ class KeyposeStage(Stage):
 
 def render_key_poses(sm: SwingModel, qs: list[np.ndarray]) -> list[bytes]:
     """TinyRenderer pictures (PNG) of configurations, seen from the front-right like the paper's Fig. 3."""
-    from swingopt.reports.snapshots import Camera, RobotPose, render_poses
+    from swingopt.robots.rendering import Camera, RobotPose, render_poses
     from swingopt.robots.rotations import rpy_to_matrix
 
     km = sm.kinematics

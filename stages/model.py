@@ -19,7 +19,7 @@ from swingopt.pipeline.foxglove import add_foxglove_channels
 from swingopt.robots.loader import build_swing_model
 from swingopt.robots.racket import export_obj
 from swingopt.stages.base import Stage, StageContext
-from swingopt.stages.scene import scene_message, tf_message
+from swingopt.robots.scene import scene_message, tf_message
 
 SUMMARY_SCHEMA = {
     "type": "object",

@@ -1,4 +1,4 @@
-"""Tests for swingopt.stages.offline.bspline (uniform B-splines, paper Eqs. 4-8)."""
+"""Tests for swingopt.robots.bspline (uniform B-splines, paper Eqs. 4-8)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import pytest
 import torch
 from scipy.interpolate import BSpline
 
-from swingopt.stages.offline.bspline import UniformBSpline
+from swingopt.robots.bspline import UniformBSpline
 
 CASES = [(14, 5), (8, 3), (20, 7)]
 DURATION = 1.3  # [s]

@@ -1,4 +1,4 @@
-"""Tests for swingopt.reports.snapshots (TinyRenderer, headless)."""
+"""Tests for swingopt.robots.rendering (TinyRenderer, headless)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import pytest
 from PIL import Image
 
 from swingopt.pipeline.errors import ConfigError, RobotModelError
-from swingopt.reports.snapshots import Camera, RobotPose, render_poses, render_strip
+from swingopt.robots.rendering import Camera, RobotPose, render_poses, render_strip
 
 TWO_BOXES_URDF = """<?xml version="1.0"?>
 <robot name="two_boxes">

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from swingopt.stages.offline.bspline import UniformBSpline
+from swingopt.robots.bspline import UniformBSpline
 
 
 @dataclass(frozen=True)

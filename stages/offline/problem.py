@@ -39,7 +39,7 @@ from swingopt.robots.loader import SwingModel
 from swingopt.robots.rotations import rotation_log
 from swingopt.robots.support import SolePose, SupportPolygon
 from swingopt.stages.offline.boundary import BoundaryElimination, eliminate_boundary
-from swingopt.stages.offline.bspline import UniformBSpline
+from swingopt.robots.bspline import UniformBSpline
 
 DT = torch.float64
 

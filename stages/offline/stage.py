@@ -32,7 +32,7 @@ from swingopt.stages.offline.problem import ProblemSettings, SwingProblem
 from swingopt.stages.offline.solver import SolveResult
 from swingopt.stages.offline.speed_bound import speed_bound
 from swingopt.stages.offline.verify import FamilyMargin, dense_samples, verify, violated_rows, violation_times
-from swingopt.stages.scene import scene_message, tf_message
+from swingopt.robots.scene import scene_message, tf_message
 
 PAPER = {"hit_time_s": 1.596, "peak_speed_m_s": 14.6, "speed_at_hit_m_s": 14.6}
 _OBJ = {"type": "object"}
@@ -356,7 +356,7 @@ class OfflineStage(Stage):
             out.write("/tf", tf_message(km, dense.q[i].numpy(), int(round(float(dense.t[i]) * 1e9))), int(round(float(dense.t[i]) * 1e9)))
         out.attach("robot.urdf", urdf.encode(), "application/xml")
         if off.render:
-            from swingopt.reports.snapshots import Camera, RobotPose, render_strip
+            from swingopt.robots.rendering import Camera, RobotPose, render_strip
             from swingopt.robots.geometry import matrix_to_quat_xyzw
             from swingopt.robots.rotations import rpy_to_matrix
 

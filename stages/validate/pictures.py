@@ -11,7 +11,7 @@ import numpy as np
 from PIL import Image
 from scipy.spatial.transform import Rotation
 
-from swingopt.reports.snapshots import Camera, RobotPose, render_poses, render_strip
+from swingopt.robots.rendering import Camera, RobotPose, render_poses, render_strip
 
 STRIP_CAMERA = Camera(target=(0.1, 0.0, 0.8), distance=3.0, yaw_deg=50.0, pitch_deg=-12.0, width=240, height=320)
 """Camera of the strip (the offline stage's, so the two strips compare)."""

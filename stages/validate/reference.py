@@ -3,7 +3,7 @@
 Everything the controller and the measurements need from the plan is computed once,
 vectorised over the whole swing, before the simulation starts:
 
-* ``q, qd, qdd`` (N, 39) from the offline B-spline (:class:`~swingopt.stages.offline.bspline.UniformBSpline`),
+* ``q, qd, qdd`` (N, 39) from the offline B-spline (:class:`~swingopt.robots.bspline.UniformBSpline`),
   optionally time-scaled: ``q_s(t) = q(s t)`` on ``[0, t_f / s]`` (s = ``validate.time_scale``,
   1.3 = "30 % faster"), so ``qd_s = s qd`` and ``qdd_s = s^2 qdd``;
 * the feed-forward joint torques tau_ff (N, 33) by backward Newton-Euler
@@ -39,7 +39,7 @@ from swingopt.robots.dynamics import RigidBodyTree, center_of_mass, zmp
 from swingopt.robots.loader import SwingModel
 from swingopt.robots.rotations import rpy_to_matrix
 from swingopt.robots.support import SolePose
-from swingopt.stages.offline.bspline import UniformBSpline
+from swingopt.robots.bspline import UniformBSpline
 
 SIDES = ("left", "right")
 ROOT_OFFSET_DOFS = (0, 1, 3, 4)

@@ -21,7 +21,8 @@ from swingopt.robots.support import SupportPolygon
 from swingopt.stages.validate.ball import Ball, BallSpec, plan_launch
 from swingopt.stages.validate.measure import FailureLimits, Monitor, Recorder, Verdict, lift_intervals
 from swingopt.stages.validate.reference import SIDES, Reference
-from swingopt.stages.validate.simulation import SimSettings, Simulation, matrix_to_rpy, quat_to_matrix
+from swingopt.robots.rotations import matrix_to_rpy, quat_to_matrix
+from swingopt.stages.validate.simulation import SimSettings, Simulation
 from swingopt.stages.validate.stabiliser import Sensors, Stabiliser, StabiliserGains
 from swingopt.stages.validate.tracking import block_inertias, joint_gains, tracking_torque
 

@@ -34,20 +34,12 @@ import numpy as np
 import pybullet as p
 from scipy.spatial.transform import Rotation
 
+from swingopt.robots.rotations import matrix_to_rpy
+
 GRAVITY = 9.80665
 """Standard gravity [m/s^2]."""
 
 _MOVABLE = (p.JOINT_REVOLUTE, p.JOINT_PRISMATIC)
-
-
-def matrix_to_rpy(rot: np.ndarray) -> np.ndarray:
-    """Roll, pitch, yaw (3,) [rad] of a rotation matrix with R = Rz(yaw) Ry(pitch) Rx(roll)."""
-    return np.array([np.arctan2(rot[2, 1], rot[2, 2]), -np.arcsin(np.clip(rot[2, 0], -1.0, 1.0)), np.arctan2(rot[1, 0], rot[0, 0])])
-
-
-def quat_to_matrix(quat_xyzw) -> np.ndarray:
-    """Rotation matrix (3, 3) of a quaternion (x, y, z, w)."""
-    return np.asarray(p.getMatrixFromQuaternion(quat_xyzw)).reshape(3, 3)
 
 
 @dataclass(frozen=True)

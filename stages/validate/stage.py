@@ -20,7 +20,7 @@ from swingopt.pipeline.foxglove import add_foxglove_channels
 from swingopt.robots.loader import build_swing_model
 from swingopt.stages.base import Stage, StageContext
 from swingopt.stages.keypose import SUPPORT_SCHEMA
-from swingopt.stages.scene import scene_message, tf_message
+from swingopt.robots.scene import scene_message, tf_message
 from swingopt.stages.validate import robustness
 from swingopt.stages.validate.ball import BallSpec
 from swingopt.stages.validate.measure import FailureLimits
