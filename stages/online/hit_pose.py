@@ -1,0 +1,481 @@
+"""Reference hitting-pose update (Terasawa et al., Sec. IV-A, Eq. 16): racket-arm IK in numpy.
+
+When the predicted ball position changes, the racket arm's hitting pose is moved so
+that the sweet spot reaches the new target while the racket face keeps its normal:
+
+    theta_h^ref = argmin_theta  1/2 ||theta - theta_h||^2
+                  s.t.  p(theta) = r_target               (3 rows, sweet-spot position)
+                        n(theta) || n_target              (2 rows, face normal direction)
+                        theta_min <= theta <= theta_max   (joint position limits)
+    Delta theta_h = theta_h^ref - theta_h                 (Eq. 16)
+
+over the racket-arm joints only (8 on JAXON, so 3 redundant DoF resolved by staying
+close to the current hitting pose theta_h). The normal rows are ``t_i . n(theta) = 0``
+for two unit vectors t_1, t_2 orthogonal to n_target, as in :mod:`swingopt.robots.ik`,
+so the solution is the same KKT point as
+:func:`swingopt.robots.racket_ik.solve_racket_ik` (``arm_only=True``) reaches with its
+general QP-based IK, computed here without torch or a QP solver.
+
+Method: sequential equality-constrained least-distance steps (Newton on the KKT
+system, with the Gauss-Newton Hessian), each step split into the minimum-norm task
+step ``-J^+ r`` and the posture step ``-(I - J^+ J)(theta - theta_h)`` in the task's
+null space. Globalisation: a step is taken when it lowers ``||r||^2`` (or lands within
+:data:`NEWTON_REGION` of the target); otherwise the task step is damped
+(Levenberg-Marquardt) without the posture part until it does. Joint limits: a
+primal active set, the ratio test stops a step at the first limit and holds that
+joint there; a held joint is released when its multiplier says the posture cost
+would drop by leaving the limit.
+
+Statuses (:attr:`HitPoseResult.status`):
+
+* ``"ok"``: residuals below tolerance, posture stationary, limits held;
+* ``"joint_limit"``: the target is not reachable within the limits but is reachable
+  when they are ignored (the same solve, limits off, converges);
+* ``"out_of_reach"``: the target is farther from the first joint than the stretched
+  chain (:attr:`ArmChain.reach_m`; found without iterating), or the residual stalls
+  above tolerance with the limits off too: the target is beyond what the arm (its base
+  fixed) reaches with that normal;
+* ``"not_converged"``: ``max_iterations`` ran out while the residual still fell.
+
+Only ``"ok"`` results should be applied; the others return the last iterate (inside
+the limits) for diagnosis. No status raises.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg.lapack import dgesv, dpotrf
+
+from swingopt.stages.online.arm_chain import ArmChain
+
+__all__ = ["HIT_POSE_STATUSES", "HitPoseResult", "HitPoseSolver", "NEWTON_REGION"]
+
+HIT_POSE_STATUSES = ("ok", "out_of_reach", "joint_limit", "not_converged")
+"""Every value :attr:`HitPoseResult.status` takes."""
+
+NEWTON_REGION = 1e-4
+"""A full step is always taken when it leaves every task residual below this [m, rad]:
+there Newton converges quadratically and a small rise of ``||r||`` from the posture step
+is corrected by the next iteration."""
+
+_STALL_MU = 1e8
+"""Levenberg-Marquardt damping above which no step lowers ``||r||``: the residual is stationary."""
+_MU_START, _MU_MIN = 1e-6, 1e-12
+_RESTORED = 1e-3
+"""The restoration (damped task steps) hands back to SQP steps below this residual [m, rad]."""
+_BACKTRACKS = 8
+_MIN_CURVATURE = 0.1
+"""Smallest eigenvalue allowed for the Lagrangian's Hessian reduced to the task's null space."""
+"""Step halvings along one SQP step before the restoration takes over."""
+
+
+@dataclass(frozen=True)
+class HitPoseResult:
+    """Outcome of one hitting-pose update.
+
+    Attributes:
+        status: one of :data:`HIT_POSE_STATUSES`; apply ``theta`` only when ``"ok"``.
+        theta: (n_joints,) theta_h^ref, the new hitting pose of the arm joints [rad]
+            (for other statuses: the last iterate, within the joint limits).
+        delta_theta: (n_joints,) Delta theta_h = theta_h^ref - theta_h (Eq. 16) [rad].
+        position_residual_m: |p(theta) - r_target| [m].
+        normal_residual_rad: angle between the face normal n(theta) and n_target [rad].
+        iterations: Newton iterations used (all phases).
+        solve_time_s: wall time of the call [s].
+        limited_joints: names of the joints held at a position limit in ``theta``.
+    """
+
+    status: str
+    theta: np.ndarray
+    delta_theta: np.ndarray
+    position_residual_m: float
+    normal_residual_rad: float
+    iterations: int
+    solve_time_s: float
+    limited_joints: tuple[str, ...] = ()
+
+    @property
+    def ok(self) -> bool:
+        """True when ``theta`` meets the target within tolerance and the limits."""
+        return self.status == "ok"
+
+
+@dataclass(frozen=True)
+class _Iterate:
+    theta: np.ndarray
+    residual: np.ndarray  # (5,) [position (m); t_1 . n, t_2 . n]
+    jacobian: np.ndarray  # (5, n)
+    position_error: float
+    normal_angle: float
+    axes: np.ndarray  # (3, n) world joint axes z_i (the angular rows of the Jacobian)
+    minus_normal_skew: np.ndarray  # (3, 3) [-n]x of the face normal n
+    l1: float  # |r|_1
+    largest: float  # max |r_i|
+
+
+@dataclass(frozen=True)
+class _Outcome:
+    state: _Iterate
+    converged: bool
+    stalled: bool
+    iterations: int
+    held: np.ndarray  # (n,) int8: -1 at lower, +1 at upper, 0 free
+
+
+class HitPoseSolver:
+    """Arm-only IK for the reference hitting pose (Eq. 16), numpy only.
+
+    Args:
+        chain: the racket arm from its fixed base to the sweet spot (:class:`ArmChain`).
+        lower: (n_joints,) joint position lower limits [rad] in ``chain.joint_names`` order.
+        upper: (n_joints,) upper limits [rad].
+        position_tolerance_m: sweet-spot position tolerance [m].
+        normal_tolerance_rad: face-normal angle tolerance [rad].
+        step_tolerance_rad: the posture is stationary when a step's largest joint change
+            is below this [rad].
+        max_iterations: Newton iterations per solve (the joint-limit check after a failed
+            solve gets as many again).
+        step_limit_rad: largest joint change of one step [rad] (trust region).
+        normal_axis: which axis (0, 1, 2 for x, y, z) of the end frame is the face normal n
+            (the sweet-spot frame's z axis, see :mod:`swingopt.robots.racket_ik`).
+
+    Raises:
+        ValueError: on limits of the wrong shape, ``lower > upper``, or non-positive settings.
+    """
+
+    def __init__(self, chain: ArmChain, lower: Sequence[float], upper: Sequence[float], *,
+                 position_tolerance_m: float = 1e-7, normal_tolerance_rad: float = 1e-7,
+                 step_tolerance_rad: float = 1e-6, max_iterations: int = 50, step_limit_rad: float = 0.3,
+                 normal_axis: int = 2) -> None:
+        n = chain.n_joints
+        lo = np.asarray(lower, dtype=np.float64)
+        hi = np.asarray(upper, dtype=np.float64)
+        if lo.shape != (n,) or hi.shape != (n,):
+            raise ValueError(f"lower and upper must have shape ({n},) [rad], got {lo.shape} and {hi.shape}")
+        if np.any(np.isnan(lo)) or np.any(np.isnan(hi)) or np.any(lo > hi):
+            bad = [chain.joint_names[i] for i in np.flatnonzero(~(lo <= hi))]
+            raise ValueError(f"joint limits need lower <= upper, not so for {bad}")
+        for name, value in (("position_tolerance_m", position_tolerance_m), ("normal_tolerance_rad", normal_tolerance_rad),
+                            ("step_tolerance_rad", step_tolerance_rad), ("step_limit_rad", step_limit_rad)):
+            if not np.isfinite(value) or value <= 0:
+                raise ValueError(f"{name} must be finite and > 0, got {value!r}")
+        if isinstance(max_iterations, bool) or not isinstance(max_iterations, (int, np.integer)) or max_iterations < 1:
+            raise ValueError(f"max_iterations must be an integer >= 1, got {max_iterations!r}")
+        if normal_axis not in (0, 1, 2):
+            raise ValueError(f"normal_axis must be 0, 1 or 2, got {normal_axis!r}")
+        self.chain = chain
+        self.lower, self.upper = lo, hi
+        self.position_tolerance_m = float(position_tolerance_m)
+        self.normal_tolerance_rad = float(normal_tolerance_rad)
+        self.step_tolerance_rad = float(step_tolerance_rad)
+        self.max_iterations = int(max_iterations)
+        self.step_limit_rad = float(step_limit_rad)
+        self.normal_axis = int(normal_axis)
+        order = np.arange(n)
+        self._pair_min = np.minimum.outer(order, order)
+        self._pair_max = np.maximum.outer(order, order)
+        self._kkt_regularisation = -1e-14 * np.eye(5)
+
+    # ------------------------------------------------------------------ public
+    def solve(self, hit_pose, target_position, target_normal, initial_guess=None) -> HitPoseResult:
+        """theta_h^ref for a new sweet-spot target, and Delta theta_h (Eq. 16).
+
+        Args:
+            hit_pose: (n_joints,) the current hitting pose theta_h of the arm joints [rad]:
+                the posture reference (the solution stays as close to it as the task allows).
+            target_position: (3,) sweet-spot target r in the world [m].
+            target_normal: (3,) face-normal direction to keep (any length > 0).
+            initial_guess: (n_joints,) warm start [rad], e.g. the previous theta_h^ref;
+                default ``hit_pose``. Clipped into the limits.
+
+        Returns:
+            The :class:`HitPoseResult` (an unreachable target is a status, not an exception).
+
+        Raises:
+            ValueError: on wrong shapes, non-finite values or a zero normal.
+        """
+        t0 = time.perf_counter()
+        n = self.chain.n_joints
+        ref = _vector(hit_pose, n, "hit_pose")
+        point = _vector(target_position, 3, "target_position")
+        normal = _vector(target_normal, 3, "target_normal")
+        norm = float(np.linalg.norm(normal))
+        if norm < 1e-12:
+            raise ValueError("target_normal must be a non-zero direction")
+        normal = normal / norm
+        start = ref if initial_guess is None else _vector(initial_guess, n, "initial_guess")
+        tangents = _orthonormal_pair(normal)
+        gap = float(np.linalg.norm(point - self.chain.root_origin)) - self.chain.reach_m
+        if gap > self.position_tolerance_m:  # farther than the stretched chain: no iterations needed
+            s = self._evaluate(np.clip(start, self.lower, self.upper), point, normal, tangents)
+            theta = s.theta.copy()
+            theta.setflags(write=False)
+            delta = theta - ref
+            delta.setflags(write=False)
+            return HitPoseResult("out_of_reach", theta, delta, s.position_error, s.normal_angle, 0,
+                                 time.perf_counter() - t0)
+
+        out = self._newton(ref, np.clip(start, self.lower, self.upper), point, normal, tangents, limits=True)
+        iterations = out.iterations
+        if out.converged:
+            status = "ok"
+        else:
+            status = "out_of_reach" if out.stalled else "not_converged"
+            if np.any(out.held != 0):  # would the target be met without the limits?
+                free = self._newton(ref, start, point, normal, tangents, limits=False)
+                iterations += free.iterations
+                if free.converged:
+                    status = "joint_limit"
+                elif not free.stalled:
+                    status = "not_converged"
+        s = out.state
+        theta = s.theta.copy()
+        theta.setflags(write=False)
+        delta = theta - ref
+        delta.setflags(write=False)
+        limited = tuple(self.chain.joint_names[i] for i in np.flatnonzero(out.held))
+        return HitPoseResult(status, theta, delta, s.position_error, s.normal_angle, iterations,
+                             time.perf_counter() - t0, limited)
+
+    # ------------------------------------------------------------------ internals
+    def _evaluate(self, theta: np.ndarray, point: np.ndarray, normal: np.ndarray, tangents: np.ndarray) -> _Iterate:
+        kin = self.chain.forward(theta, with_jacobian=True)
+        a = kin.rotation[:, self.normal_axis]
+        jw = kin.jacobian[3:]
+        x, y, z = a.tolist()
+        # d(t . n)/dtheta_i = t . (z_i x n) = (t @ [-n]x) z_i
+        minus_skew = np.array([[0.0, z, -y], [-z, 0.0, x], [y, -x, 0.0]])
+        r = np.concatenate((kin.position - point, tangents @ a))
+        jac = np.concatenate((kin.jacobian[:3], (tangents @ minus_skew) @ jw))
+        r0, r1, r2, r3, r4 = values = r.tolist()
+        angle = math.atan2(math.hypot(r3, r4), float(a @ normal))
+        magnitudes = [abs(v) for v in values]
+        return _Iterate(theta, r, jac, math.sqrt(r0 * r0 + r1 * r1 + r2 * r2), angle, jw, minus_skew,
+                        sum(magnitudes), max(magnitudes))
+
+    def _curvature(self, s: _Iterate, nu: np.ndarray, tangents: np.ndarray) -> np.ndarray:
+        """sum_k nu_k d^2 r_k / dtheta^2, (n, n): the constraint part of the Lagrangian's Hessian.
+
+        For a revolute chain d^2 p / dtheta_k dtheta_l = z_k x J_v,l and d^2 n / dtheta_k dtheta_l
+        = z_k x (z_l x n) for k <= l (symmetric), so with w = sum_i nu_{3+i} t_i the contraction
+        is G[k, l] = z_k . (J_v,l x nu_p + (z_l x n) x w), read on its upper triangle.
+        """
+        w = tangents.T @ nu[3:]
+        normal_rate = -(s.axes.T @ s.minus_normal_skew)  # rows z_l x n = z_l @ [n]x
+        # rows m_l x v = m_l @ [v]x
+        y = s.jacobian[:3].T @ _skew(nu[:3]) + normal_rate @ _skew(w)
+        g = s.axes.T @ y.T
+        return g[self._pair_min, self._pair_max]
+
+    def _meets_task(self, s: _Iterate) -> bool:
+        return s.position_error <= self.position_tolerance_m and s.normal_angle <= self.normal_tolerance_rad
+
+    def _newton(self, ref: np.ndarray, start: np.ndarray, point: np.ndarray, normal: np.ndarray,
+                tangents: np.ndarray, limits: bool) -> _Outcome:
+        n = len(ref)
+        inf = np.full(n, np.inf)
+        lower, upper = (self.lower, self.upper) if limits else (-inf, inf)
+        held = np.zeros(n, dtype=np.int8)  # -1 held at lower, +1 at upper
+        if limits:  # a warm start sitting on a limit holds it until its multiplier releases it
+            held[start <= lower] = -1
+            held[start >= upper] = 1
+        s = self._evaluate(start, point, normal, tangents)
+        mu = 0.0  # > 0: Levenberg-Marquardt restoration of the task, without the posture
+        nu = None  # task multipliers of the last SQP step
+        rho = 0.0  # weight of the task in the l1 merit function
+        it = 0
+        while it < self.max_iterations:
+            it += 1
+            e = s.theta - ref
+            if mu == 0.0:
+                step, nu = self._kkt_step(s, e, held, nu, tangents)
+                big = float(np.abs(step).max())
+                if big <= self.step_tolerance_rad and self._meets_task(s):
+                    release = self._release(s, ref, held) if limits else -1
+                    if release < 0:  # task met, posture stationary, every held limit's multiplier >= 0
+                        return _Outcome(s, True, False, it, held)
+                    held[release] = 0
+                    nu = None
+                    continue
+                # l1 merit f + rho |r|_1 and its derivative along the step (J x = -r)
+                rho = max(rho, 1.5 * float(np.abs(nu).max()) + 1e-6)
+                merit = 0.5 * float(e @ e) + rho * s.l1
+                slope = float(e @ step) - rho * s.l1
+                accepted = None
+                alpha_max, block = self._ratio(s.theta, step, big, lower, upper)
+                alpha = alpha_max
+                for _ in range(_BACKTRACKS):
+                    trial = self._evaluate(self._move(s.theta, step, alpha, block if alpha == alpha_max else -1,
+                                                      lower, upper), point, normal, tangents)
+                    et = trial.theta - ref
+                    merit_trial = 0.5 * float(et @ et) + rho * trial.l1
+                    if merit_trial <= merit + 1e-4 * alpha * slope or (
+                            merit_trial <= merit and trial.largest < NEWTON_REGION):
+                        accepted = trial
+                        break
+                    alpha *= 0.5
+                    block = -1
+                if accepted is None:  # no progress along the SQP step: restore the task first
+                    mu, nu = _MU_START, None
+                    continue
+                if block >= 0 and alpha == alpha_max:
+                    held[block] = 1 if step[block] > 0 else -1
+                    nu = None
+                s = accepted
+            else:
+                free = held == 0
+                jf = s.jacobian[:, free]
+                step = np.zeros(n)
+                step[free] = -jf.T @ _solve(jf @ jf.T + mu * np.eye(5), s.residual)
+                big = float(np.abs(step).max())
+                alpha, block = self._ratio(s.theta, step, big, lower, upper)
+                trial = self._evaluate(self._move(s.theta, step, alpha, block, lower, upper), point, normal, tangents)
+                if float(trial.residual @ trial.residual) < float(s.residual @ s.residual) or alpha == 0.0:
+                    if block >= 0:
+                        held[block] = 1 if step[block] > 0 else -1
+                    s = trial
+                    if s.largest < _RESTORED:
+                        mu = 0.0  # back to SQP steps with the posture
+                    else:
+                        mu = max(mu * 0.1, _MU_MIN)
+                        if _least_squares_stationary(s, held, 1e-6):
+                            return _Outcome(s, False, True, it, held)
+                else:
+                    mu *= 10.0
+                    if mu > _STALL_MU:
+                        return _Outcome(s, False, True, it, held)
+        return _Outcome(s, False, _least_squares_stationary(s, held), it, held)
+
+    def _ratio(self, theta: np.ndarray, step: np.ndarray, big: float, lower: np.ndarray,
+               upper: np.ndarray) -> tuple[float, int]:
+        """Step length in (0, 1] within the trust region and the first limit on the way (or -1)."""
+        alpha = min(1.0, self.step_limit_rad / big) if big > 0 else 1.0
+        block = -1
+        new = theta + alpha * step
+        if bool(((new > upper) | (new < lower)).any()):
+            room = np.full(len(theta), np.inf)
+            up, down = step > 0, step < 0
+            room[up] = (upper[up] - theta[up]) / step[up]
+            room[down] = (lower[down] - theta[down]) / step[down]
+            block = int(np.argmin(room))
+            alpha = min(alpha, max(0.0, float(room[block])))
+        return alpha, block
+
+    @staticmethod
+    def _move(theta: np.ndarray, step: np.ndarray, alpha: float, block: int, lower: np.ndarray,
+              upper: np.ndarray) -> np.ndarray:
+        if block < 0:
+            return theta + alpha * step
+        new = np.clip(theta + alpha * step, lower, upper)
+        new[block] = upper[block] if step[block] > 0 else lower[block]
+        return new
+
+    def _kkt_step(self, s: _Iterate, e: np.ndarray, held: np.ndarray, nu: np.ndarray | None,
+                  tangents: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """SQP step (n,) (zero on held joints) and the new task multipliers (5,).
+
+        Solves ``[[H, J^T], [J, 0]] [x; nu+] = [-e; -r]`` on the free joints with the
+        Lagrangian's Hessian ``H = I + sum nu_k d^2 r_k`` (Newton on the KKT conditions:
+        quadratic convergence of posture and task alike; nu estimated from the posture
+        gradient when the last step had none), shifted by a multiple of I where its part in
+        the task's null space is not positive definite (far from a solution).
+        """
+        n = len(e)
+        all_free = not held.any()
+        free = None if all_free else held == 0
+        jf = s.jacobian if all_free else s.jacobian[:, free]
+        ef = e if all_free else e[free]
+        nf = jf.shape[1]
+        kkt = np.zeros((nf + 5, nf + 5))
+        if nu is None:  # first-order multiplier estimate: e_F + J_F^T nu = 0 in the least-squares sense
+            nu = -_solve(jf @ jf.T, jf @ ef) if ef.any() else np.zeros(5)
+        if nu.any():
+            curv = self._curvature(s, nu, tangents)
+            if not all_free:
+                curv = curv[np.ix_(free, free)]
+            kkt[:nf, :nf] = curv
+            c = curv.ravel()
+            hess = kkt[:nf, :nf]
+            hess += np.eye(nf)
+            # ||C||_F < 0.99 makes I + C positive definite; otherwise ask Cholesky, and failing that
+            # make the Hessian reduced to the task's null space positive definite (shift by its
+            # smallest eigenvalue): SQP needs only that part
+            if float(c @ c) >= 0.98 and dpotrf(hess)[1] != 0 and nf > 5:
+                z = np.linalg.qr(jf.T, mode="complete")[0][:, 5:]
+                smallest = float(np.linalg.eigvalsh(z.T @ hess @ z)[0])
+                if smallest < _MIN_CURVATURE:
+                    hess += (_MIN_CURVATURE - smallest) * np.eye(nf)
+        else:
+            kkt[:nf, :nf] = np.eye(nf)
+        kkt[:nf, nf:] = jf.T
+        kkt[nf:, :nf] = jf
+        kkt[nf:, nf:] = self._kkt_regularisation
+        sol = _solve(kkt, np.concatenate((-ef, -s.residual)))
+        if all_free:
+            return sol[:n], sol[n:]
+        step = np.zeros(n)
+        step[free] = sol[:nf]
+        return step, sol[nf:]
+
+    def _release(self, s: _Iterate, ref: np.ndarray, held: np.ndarray) -> int:
+        """Index of the held joint whose limit multiplier has the wrong sign (most so), or -1."""
+        if not held.any():
+            return -1
+        free = held == 0
+        jf = s.jacobian[:, free]
+        e = s.theta - ref
+        nu = -np.linalg.lstsq(jf.T, e[free], rcond=None)[0]  # task multipliers from the free joints
+        grad = e + s.jacobian.T @ nu  # d(Lagrangian without the limit terms)/dtheta
+        # held at lower: keep while grad >= 0; at upper: keep while grad <= 0
+        wrong = np.where(held < 0, -grad, np.where(held > 0, grad, 0.0))
+        i = int(np.argmax(wrong))
+        return i if wrong[i] > 1e-12 else -1
+
+
+def _least_squares_stationary(s: _Iterate, held: np.ndarray, relative: float = 1e-3) -> bool:
+    """True when the residual is (nearly) orthogonal to what the free joints can change:
+    ``|J_F^T r| <= relative |J_F| |r|``."""
+    jf = s.jacobian[:, held == 0]
+    g = np.linalg.norm(jf.T @ s.residual)
+    scale = np.linalg.norm(jf) * np.linalg.norm(s.residual)
+    return bool(scale > 0 and g <= relative * scale)
+
+
+def _vector(value, size: int, name: str) -> np.ndarray:
+    v = np.array(value, dtype=np.float64)
+    if v.shape != (size,):
+        raise ValueError(f"{name} must have shape ({size},), got {np.shape(value)}")
+    if not np.all(np.isfinite(v)):
+        raise ValueError(f"{name} must be finite, got {v.tolist()}")
+    return v
+
+
+def _solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """x with a x = b (LAPACK gesv, a few microseconds); least squares when a is singular."""
+    x, info = dgesv(a, b)[2:]
+    if info != 0:
+        return np.linalg.lstsq(a, b, rcond=None)[0]
+    return x
+
+
+def _skew(v: np.ndarray) -> np.ndarray:
+    """[v]x (3, 3), with [v]x u = v x u."""
+    x, y, z = v.tolist()
+    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+def _orthonormal_pair(d: np.ndarray) -> np.ndarray:
+    """Two unit vectors (2, 3) orthogonal to unit ``d`` and to each other (as :mod:`swingopt.robots.ik`)."""
+    a = np.array([1.0, 0.0, 0.0]) if abs(d[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    t1 = _cross(d, a)
+    t1 /= np.linalg.norm(t1)
+    return np.stack([t1, _cross(d, t1)])

@@ -1,0 +1,227 @@
+"""Online modification, Sec. IV-A: the racket-arm chain (FK, Jacobian) and the hitting-pose IK (Eq. 16).
+
+The references are independent of the code under test: :class:`RobotModel` (pytorch-kinematics FK
+and its own Jacobian), central finite differences, the general QP-based IK
+:func:`solve_racket_ik`, and SciPy's SLSQP for a problem with an active joint limit.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.optimize
+from configs import conf
+
+from swingopt.pipeline.errors import RobotModelError
+from swingopt.robots.assembly import SWEET_SPOT_FRAME
+from swingopt.robots.racket_ik import solve_racket_ik
+from swingopt.stages.online.arm_chain import ArmChain
+from swingopt.stages.online.hit_pose import HIT_POSE_STATUSES, HitPoseSolver
+
+
+@pytest.fixture(scope="module")
+def hit(swing_model):
+    """(model, full theta_h (Table I hitting pose, standing root), arm chain, arm indices in q, IK solver)."""
+    km = swing_model.kinematics
+    q = np.zeros(km.n_dof)
+    q[:3] = swing_model.desc.root_initial_xyz
+    for name, angles in conf().keypose.angles_deg.items():
+        q[km.index(name)] = np.radians(angles[1])
+    arm = swing_model.desc.racket_arm
+    chain = ArmChain.from_model(km, q, arm, SWEET_SPOT_FRAME)
+    idx = np.array([km.index(j) for j in arm])
+    solver = HitPoseSolver(chain, km.limits.lower[idx - 6], km.limits.upper[idx - 6])
+    return km, q, chain, idx, solver
+
+
+def _sweet_spot(km, q) -> tuple[np.ndarray, np.ndarray]:
+    """Sweet-spot position and face normal (z axis) from RobotModel (the independent FK)."""
+    pose = km.frame_pose(q, SWEET_SPOT_FRAME)[0].numpy()
+    return pose[:3, 3], pose[:3, 2]
+
+
+def _rotation_vector(r: np.ndarray) -> np.ndarray:
+    """log(R) as a rotation vector (small angles)."""
+    w = np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]]) / 2.0
+    s = np.linalg.norm(w)
+    return w if s < 1e-12 else w * np.arcsin(min(1.0, s)) / s
+
+
+# ---------------------------------------------------------------------- arm chain
+def test_chain_runs_from_the_arm_base_to_the_sweet_spot(hit):
+    km, q, chain, _, _ = hit
+    assert chain.joint_names == tuple(f"RARM_JOINT{i}" for i in range(8))
+    assert chain.base_frame == "CHEST_LINK2" and chain.end_frame == SWEET_SPOT_FRAME
+    base = km.frame_pose(q, "CHEST_LINK2")[0].numpy()
+    assert np.array_equal(chain.base_pose, base)
+    with pytest.raises(ValueError):
+        chain.base_pose[0, 0] = 2.0  # read-only
+
+
+def test_chain_fk_matches_robot_model_over_random_configurations(hit):
+    km, q, _, idx, _ = hit
+    rng = np.random.default_rng(7)
+    lo, hi = km.limits.lower, km.limits.upper
+    worst_p = worst_r = worst_j = 0.0
+    for _ in range(25):
+        base_q = q.copy()
+        base_q[:6] += rng.normal(scale=[0.05, 0.05, 0.02, 0.1, 0.1, 0.3])  # another base pose too
+        base_q[6:] = rng.uniform(lo, hi) * 0.8
+        chain = ArmChain.from_model(km, base_q, [km.dof_names[i] for i in idx], SWEET_SPOT_FRAME)
+        theta = rng.uniform(lo[idx - 6], hi[idx - 6])
+        full = chain.full_configuration(km, base_q, theta)
+        pose = km.frame_pose(full, SWEET_SPOT_FRAME)[0].numpy()
+        jac = km.jacobian(full, SWEET_SPOT_FRAME)[0].numpy()[:, idx]
+        kin = chain.forward(theta, with_jacobian=True)
+        worst_p = max(worst_p, float(np.abs(kin.position - pose[:3, 3]).max()))
+        worst_r = max(worst_r, float(np.abs(kin.rotation - pose[:3, :3]).max()))
+        worst_j = max(worst_j, float(np.abs(kin.jacobian - jac).max()))
+    assert worst_p < 1e-9 and worst_r < 1e-9
+    assert worst_j < 1e-9
+
+
+def test_chain_jacobian_matches_central_differences(hit):
+    _, _, chain, _, _ = hit
+    rng = np.random.default_rng(3)
+    eps = 1e-6
+    for _ in range(5):
+        theta = rng.uniform(-1.0, 1.0, size=8)
+        kin = chain.forward(theta, with_jacobian=True)
+        fd = np.zeros((6, 8))
+        for i in range(8):
+            d = np.zeros(8)
+            d[i] = eps
+            plus, minus = chain.forward(theta + d), chain.forward(theta - d)
+            fd[:3, i] = (plus.position - minus.position) / (2 * eps)
+            fd[3:, i] = _rotation_vector(plus.rotation @ minus.rotation.T) / (2 * eps)
+        assert np.abs(kin.jacobian - fd).max() < 1e-7
+
+
+def test_chain_rejects_bad_joint_lists_and_shapes(hit):
+    km, q, chain, _, _ = hit
+    arm = list(chain.joint_names)
+    with pytest.raises(RobotModelError, match="chain order"):
+        ArmChain.from_model(km, q, arm[::-1], SWEET_SPOT_FRAME)
+    with pytest.raises(RobotModelError, match="not on the path"):
+        ArmChain.from_model(km, q, arm + ["LARM_JOINT0"], SWEET_SPOT_FRAME)
+    with pytest.raises(RobotModelError, match="not in the chain"):
+        ArmChain.from_model(km, q, arm[:4] + arm[5:], SWEET_SPOT_FRAME)  # RARM_JOINT4 left out
+    with pytest.raises(RobotModelError, match="unknown"):
+        ArmChain.from_model(km, q, ["RARM_JOINT9"], SWEET_SPOT_FRAME)
+    with pytest.raises(ValueError, match="duplicates"):
+        ArmChain.from_model(km, q, arm + arm[:1], SWEET_SPOT_FRAME)
+    with pytest.raises(ValueError, match="configuration"):
+        ArmChain.from_model(km, q[:-1], arm, SWEET_SPOT_FRAME)
+    with pytest.raises(ValueError, match="theta"):
+        chain.forward(np.zeros(7))
+
+
+# ---------------------------------------------------------------------- IK
+TARGET_SHIFTS = [(0.0, 0.0, -0.013), (0.03, 0.0, 0.0), (-0.02, 0.01, 0.02), (0.0, 0.0, -0.1)]
+
+
+@pytest.mark.parametrize("shift", TARGET_SHIFTS)
+def test_ik_meets_the_target_and_matches_the_reference_ik(hit, swing_model, shift):
+    km, q, chain, idx, solver = hit
+    theta_h = q[idx]
+    p0, n0 = _sweet_spot(km, q)
+    target = p0 + np.asarray(shift)
+    res = solver.solve(theta_h, target, n0)
+    assert res.status == "ok" and res.ok
+    assert res.position_residual_m < 1e-6 and res.normal_residual_rad < 1e-6
+    # the task, checked with RobotModel's FK, not the chain's
+    p, n = _sweet_spot(km, chain.full_configuration(km, q, res.theta))
+    assert np.linalg.norm(p - target) < 1e-6
+    assert np.arccos(np.clip(n @ n0, -1, 1)) < 1e-6
+    assert np.array_equal(res.delta_theta, res.theta - theta_h)  # Eq. 16
+    assert np.all(res.theta >= km.limits.lower[idx - 6]) and np.all(res.theta <= km.limits.upper[idx - 6])
+    ref = solve_racket_ik(swing_model, q, target, n0, max_iterations=200)
+    assert ref.converged
+    assert abs(res.position_residual_m - ref.max_position_residual) < 1e-6
+    assert abs(res.normal_residual_rad - ref.max_rotation_residual) < 1e-6
+    # the same optimum (closest to theta_h), not only some solution of the 5 task rows
+    assert np.abs(res.theta - ref.q[idx]).max() < 1e-5
+    assert np.abs(res.delta_theta).max() > 1e-3
+
+
+def test_ik_warm_start_converges_in_few_iterations(hit):
+    """A 13 mm target step (the paper's -0.2 m/s over dt = 65 ms) from the previous solution."""
+    km, q, _, idx, solver = hit
+    p0, n0 = _sweet_spot(km, q)
+    prev = q[idx]
+    for i in range(1, 6):
+        res = solver.solve(prev, p0 + np.array([0.0, 0.0, -0.013 * i]), n0, initial_guess=prev)
+        assert res.ok and res.iterations <= 4, res
+        prev = res.theta
+    same = solver.solve(prev, p0 + np.array([0.0, 0.0, -0.013 * 5]), n0, initial_guess=prev)
+    assert same.ok and same.iterations == 1 and np.abs(same.delta_theta).max() < 1e-6
+
+
+def test_out_of_reach_target_is_a_status_not_an_exception(hit):
+    km, q, _, idx, solver = hit
+    p0, n0 = _sweet_spot(km, q)
+    res = solver.solve(q[idx], p0 + np.array([3.0, 0.0, 0.0]), n0)
+    assert res.status == "out_of_reach" and not res.ok
+    assert res.position_residual_m > 1.0
+    assert np.all(res.theta >= km.limits.lower[idx - 6]) and np.all(res.theta <= km.limits.upper[idx - 6])
+    assert res.status in HIT_POSE_STATUSES
+
+
+def test_target_needing_a_joint_beyond_its_limits_is_joint_limit(hit):
+    km, q, chain, idx, _ = hit
+    theta_h = q[idx]
+    narrow = HitPoseSolver(chain, theta_h - 0.02, theta_h + 0.02)
+    p0, n0 = _sweet_spot(km, q)
+    res = narrow.solve(theta_h, p0 + np.array([0.0, 0.0, -0.1]), n0)
+    assert res.status == "joint_limit" and not res.ok
+    assert res.limited_joints
+    assert np.all(res.theta >= theta_h - 0.02) and np.all(res.theta <= theta_h + 0.02)
+    assert res.position_residual_m > 1e-3
+
+
+def test_active_joint_limit_gives_the_constrained_optimum(hit):
+    """One joint capped just above theta_h: the optimum holds it at its limit (checked with SLSQP)."""
+    km, q, chain, idx, solver = hit
+    theta_h = q[idx]
+    p0, n0 = _sweet_spot(km, q)
+    target = p0 + np.array([0.0, 0.0, -0.05])
+    free = solver.solve(theta_h, target, n0)
+    j = int(np.argmax(np.abs(free.delta_theta)))  # the joint that moves most without the cap
+    lower = km.limits.lower[idx - 6].copy()
+    upper = km.limits.upper[idx - 6].copy()
+    cap = 0.25 * free.delta_theta[j]
+    if cap > 0:
+        upper[j] = theta_h[j] + cap
+    else:
+        lower[j] = theta_h[j] + cap
+    capped = HitPoseSolver(chain, lower, upper).solve(theta_h, target, n0)
+    assert capped.ok and chain.joint_names[j] in capped.limited_joints
+    assert capped.theta[j] == pytest.approx(theta_h[j] + cap, abs=1e-12)
+    assert np.all(capped.theta >= lower) and np.all(capped.theta <= upper)
+
+    tangents = np.linalg.svd(n0.reshape(1, 3))[2][1:]
+
+    def task(theta):
+        kin = chain.forward(theta)
+        return np.r_[kin.position - target, tangents @ kin.rotation[:, 2]]
+
+    ref = scipy.optimize.minimize(lambda t: 0.5 * np.sum((t - theta_h) ** 2), free.theta, jac=lambda t: t - theta_h,
+                                  constraints=[{"type": "eq", "fun": task}], bounds=list(zip(lower, upper)),
+                                  method="SLSQP", options={"ftol": 1e-14, "maxiter": 500})
+    assert ref.success
+    assert np.abs(capped.theta - ref.x).max() < 1e-5
+
+
+def test_ik_rejects_bad_arguments(hit):
+    km, q, chain, idx, solver = hit
+    p0, n0 = _sweet_spot(km, q)
+    with pytest.raises(ValueError, match="target_normal"):
+        solver.solve(q[idx], p0, np.zeros(3))
+    with pytest.raises(ValueError, match="hit_pose"):
+        solver.solve(q[idx][:7], p0, n0)
+    with pytest.raises(ValueError, match="target_position"):
+        solver.solve(q[idx], [np.nan, 0.0, 0.0], n0)
+    with pytest.raises(ValueError, match="lower <= upper"):
+        HitPoseSolver(chain, np.ones(8), np.zeros(8))
+    with pytest.raises(ValueError, match="max_iterations"):
+        HitPoseSolver(chain, -np.ones(8), np.ones(8), max_iterations=0)
