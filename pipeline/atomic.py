@@ -59,13 +59,3 @@ def atomic_write_text(path: str | Path, text: str) -> None:
     """Write ``text`` (UTF-8) to ``path`` atomically."""
     with atomic_open(path, "w") as f:
         f.write(text)
-
-
-def remove_stale_tmp(folder: str | Path) -> list[Path]:
-    """Delete temporary files left in ``folder`` by killed writers; return what was removed."""
-    removed = []
-    for p in Path(folder).glob(f".*{TMP_MARK}*"):
-        with contextlib.suppress(FileNotFoundError):
-            p.unlink()
-            removed.append(p)
-    return removed

@@ -1,13 +1,19 @@
-"""The ``swingopt`` command: a Hydra 1.3 application that runs the stages and builds the report.
+"""The ``swingopt`` command: a Hydra 1.3 application that runs the stages and then the hooks (the report).
 
 Examples::
 
-    swingopt                                   # every implemented stage on JAXON + Table I
+    swingopt                                   # the default pipeline on JAXON + Table I
     swingopt robot.racket.length=0.70          # an override
     swingopt stages=[keypose]                  # chosen stages (their inputs are added)
     swingopt hydra.run.dir=outputs/mine        # a fixed run dir: rerunning resumes / skips
     swingopt -m robot.racket.mass=0.28,0.32    # multirun (add hydra/launcher=joblib for parallel jobs)
     swingopt --cfg job                         # print the composed config
+
+Exit status (README "Exit status"): 0 success; 2 bad input (a config key, a robot file,
+an artefact), an unmet constraint or a failed solve, one line naming the key or file
+(also for Hydra's own override and composition errors); 3 an internal error (a bug: the
+traceback is in ``<run dir>/error.txt``); 130 interrupted (Ctrl-C). In a multirun a failing
+job writes its ``error.txt`` and the other jobs go on; the command then exits 2.
 """
 
 from __future__ import annotations
@@ -16,6 +22,7 @@ import logging
 import sys
 import traceback
 from pathlib import Path
+from typing import Any
 
 import hydra
 from hydra.core.hydra_config import HydraConfig
@@ -24,58 +31,98 @@ from omegaconf import DictConfig, OmegaConf
 
 from swingopt.pipeline.config import register_configs, validate
 from swingopt.pipeline.errors import EXIT_CODE, SwingoptError
+from swingopt.pipeline.registry import Registry, load_registry
+from swingopt.pipeline.rundir import RunDirLock, prepare_run_dir, remove_dead_tmp
+from swingopt.pipeline.runner import run_stages
 
 log = logging.getLogger("swingopt")
-register_configs()
+
+EXIT_INTERNAL = 3
+"""Exit status of an internal error (a bug; the traceback goes to ``error.txt``)."""
+
+EXIT_INTERRUPTED = 130
+"""Exit status after Ctrl-C (128 + SIGINT)."""
+
+ERROR_FILE = "error.txt"
 
 
-def run(cfg: DictConfig, run_dir: Path) -> dict:
-    """Validate ``cfg``, run the stages in ``run_dir`` and build the report; return a summary."""
-    from swingopt.pipeline.runner import run_stages
+def run(cfg: DictConfig, run_dir: Path, registry: Registry | None = None) -> dict[str, Any]:
+    """Validate ``cfg``, run the stages in ``run_dir`` and then the hooks; return a summary.
 
-    conf = validate(cfg)
-    import torch
+    Raises:
+        SwingoptError: bad input or a failed stage (nothing half-written).
+    """
+    import torch  # deferred: `swingopt --help` and config errors answer without loading torch
 
+    registry = load_registry() if registry is None else registry
+    conf = validate(cfg, registry)
     torch.set_num_threads(conf.torch_threads)  # per job: joblib workers are reused, so set it every time
-    result = run_stages(conf, OmegaConf.to_container(cfg, resolve=True), run_dir)
-    summary = {"run_dir": str(run_dir), "stages": {r.name: {"status": r.status, "artefact": str(r.path)} for r in result.records}}
-    if conf.report.enabled:
-        from swingopt.reports.builder import build_report
-
-        report = build_report(run_dir, run_dir / conf.report.filename,
-                              include=[Path(p) for p in conf.report.include])
-        summary["report"] = str(report)
-        log.info("report: %s", report)
+    run_dir = prepare_run_dir(run_dir)
+    with RunDirLock(run_dir):
+        for stale in remove_dead_tmp(run_dir):
+            log.warning("removed %s, left by an interrupted run", stale.name)
+        hooks = [h() for h in registry.hooks.values()]
+        for hook in hooks:  # before any stage runs: the hooks' inputs (report.include, stray artefacts)
+            hook.preflight(conf, run_dir)
+        conf_dict = OmegaConf.to_container(cfg, resolve=True)
+        result = run_stages(conf, conf_dict, run_dir, registry)
+        summary: dict[str, Any] = {"run_dir": str(run_dir),
+                                   "stages": {r.name: {"status": r.status, "artefact": str(r.path)} for r in result.records}}
+        for hook in hooks:
+            summary.update(hook.after_stages(conf, run_dir, log))
     return summary
 
 
+def _fail(run_dir: Path, text: str, line: str, multirun: bool, code: int) -> dict[str, Any]:
+    try:
+        (run_dir / ERROR_FILE).write_text(text)
+    except OSError:
+        pass
+    log.error(line)
+    if multirun:
+        return {"run_dir": str(run_dir), "error": line, "exit_code": code}
+    print(f"swingopt: {line}", file=sys.stderr)
+    raise SystemExit(code)
+
+
 @hydra.main(version_base="1.3", config_path="pkg://swingopt.conf", config_name="config")
-def _app(cfg: DictConfig) -> None:
+def _app(cfg: DictConfig) -> dict[str, Any]:
     hc = HydraConfig.get()
     run_dir = Path(hc.runtime.output_dir)
-    (run_dir / "error.txt").unlink(missing_ok=True)  # a stale error of an earlier run in this dir
+    multirun = hc.mode == RunMode.MULTIRUN
+    if (run_dir / ERROR_FILE).is_file():
+        (run_dir / ERROR_FILE).unlink()  # a stale error of an earlier run in this dir
     try:
         summary = run(cfg, run_dir)
     except SwingoptError as exc:
-        (run_dir / "error.txt").write_text(f"{type(exc).__name__}: {exc}\n\n{traceback.format_exc()}")
-        log.error("%s: %s", type(exc).__name__, exc)
-        if hc.mode == RunMode.MULTIRUN:
-            raise
-        print(f"swingopt: error: {exc}", file=sys.stderr)
-        raise SystemExit(EXIT_CODE) from None
-    except Exception:
-        (run_dir / "error.txt").write_text(traceback.format_exc())
-        raise
+        return _fail(run_dir, f"{type(exc).__name__}: {exc}\n\n{traceback.format_exc()}", f"error: {exc}", multirun, EXIT_CODE)
+    except KeyboardInterrupt:
+        print("swingopt: interrupted", file=sys.stderr)
+        raise SystemExit(EXIT_INTERRUPTED) from None
+    except Exception as exc:  # a bug: one line here, the traceback in error.txt
+        return _fail(run_dir, traceback.format_exc(),
+                     f"internal error: {type(exc).__name__}: {exc} (traceback in {run_dir / ERROR_FILE})", multirun, EXIT_INTERNAL)
     print(f"swingopt: run dir {summary['run_dir']}")
     for name, s in summary["stages"].items():
         print(f"  {name:10s} {s['status']:8s} {s['artefact']}")
-    if "report" in summary:
-        print(f"  report     {summary['report']}")
+    for key, value in summary.items():
+        if key not in ("run_dir", "stages"):
+            print(f"  {key:10s} {value}")
+    return summary
 
 
 def main() -> None:
-    """Console-script entry point."""
-    _app()
+    """Console-script entry point: Hydra's own errors (bad override, unknown group option) exit 2 too."""
+    register_configs()
+    try:
+        _app()
+    except SystemExit as exc:
+        if exc.code == 1:  # Hydra reports composition / override errors with status 1
+            raise SystemExit(EXIT_CODE) from None
+        raise
+    except KeyboardInterrupt:
+        print("swingopt: interrupted", file=sys.stderr)
+        raise SystemExit(EXIT_INTERRUPTED) from None
 
 
 if __name__ == "__main__":

@@ -48,6 +48,20 @@ class ConfigError(SwingoptError):
         super().__init__(msg)
 
 
+class UnknownKeyError(ConfigError):
+    """A config key the schema does not know (a ``+key=...`` override, an experiment file).
+
+    Attributes:
+        key, value: as :class:`ConfigError`; ``allowed`` lists the valid keys at that level.
+        suggestion: the nearest valid key (or "").
+    """
+
+    def __init__(self, key: str, value: Any, valid: Sequence[str], suggestion: str = "") -> None:
+        self.key, self.value, self.allowed, self.detail, self.suggestion = key, value, list(valid), "unknown key", suggestion
+        hint = f"; did you mean '{suggestion}'?" if suggestion else ""
+        SwingoptError.__init__(self, f"config key '{key}' is not in the schema{hint} (keys there: {_fmt_allowed(list(valid))})")
+
+
 class KeyPoseError(SwingoptError):
     """A key pose names an unknown joint, misses a joint, or violates a joint limit.
 

@@ -1,12 +1,18 @@
 """Stage runner: order the stages, skip the ones that are up to date, record provenance.
 
 A stage's *fingerprint* is the SHA-256 of its name, the package version, the
-resolved config sections it declares (``Stage.config_keys``) and the SHA-256 digests
-of its input artefacts. The fingerprint is stored in the artefact's provenance
-metadata. When ``<run_dir>/<stage>.mcap`` exists, is valid, and carries the same
+resolved config groups it declares (``Stage.config_keys``) and the content digests
+of its input artefacts (:attr:`~swingopt.pipeline.provenance.Provenance.content_sha256`:
+messages and attachments, not the file's bytes, so an upstream rerun that produces the
+same content keeps everything downstream). The fingerprint is stored in the artefact's
+provenance. When ``<run_dir>/<stage>.mcap`` exists, is valid, and carries the same
 fingerprint, the stage is skipped; so rerunning a killed run in the same run dir
 resumes it, and changing an override recomputes only the stages whose config or
 inputs changed, i.e. that stage and the ones after it.
+
+One run at a time works in a run dir (:class:`~swingopt.pipeline.rundir.RunDirLock`);
+an artefact given with ``inputs.<stage>`` must have been made under the same config
+groups as this run's, or the run stops naming the keys that differ.
 """
 
 from __future__ import annotations
@@ -20,11 +26,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import yaml
+
 from swingopt.pipeline import __version__
-from swingopt.pipeline.artefacts import ArtefactWriter, Provenance, file_digest, read_artefact, read_provenance
-from swingopt.pipeline.atomic import remove_stale_tmp
-from swingopt.pipeline.config import PIPELINE_STAGES, SwingoptConf
-from swingopt.pipeline.errors import StageError
+from swingopt.pipeline.artefacts import ArtefactWriter, Provenance, read_artefact, read_provenance
+from swingopt.pipeline.errors import ArtefactError, StageError
+from swingopt.pipeline.registry import Registry
+from swingopt.pipeline.stage import Stage, StageContext
 
 log = logging.getLogger("swingopt")
 
@@ -56,37 +64,31 @@ class RunResult:
     records: list[StageRecord]
 
 
-def plan(requested: list[str], registry: dict[str, type], provided: tuple[str, ...] = ()) -> list[str]:
-    """Requested stages plus everything they need, in dependency order.
+def plan(requested: list[str], registry: Registry, provided: tuple[str, ...] = ()) -> list[str]:
+    """Requested stages plus everything they need, in data-flow order.
 
     Args:
         requested: stage names asked for.
-        registry: stage classes by name.
+        registry: the installed stages.
         provided: stages whose artefacts are given (``inputs``): not run, and their own inputs are not needed.
 
     Raises:
-        StageError: an unknown or not yet implemented stage, or a dependency cycle.
+        StageError: an unknown stage (the message lists the installed ones).
     """
-    order: list[str] = []
-    visiting: set[str] = set()
+    needed: set[str] = set()
 
     def visit(name: str) -> None:
-        if name in order or name in provided:
+        if name in needed or name in provided:
             return
-        if name not in registry:
-            problem = "is not implemented yet" if name in PIPELINE_STAGES else "is unknown"
-            raise StageError(name, problem, sorted(registry))
-        if name in visiting:
-            raise StageError(name, "is part of a dependency cycle")
-        visiting.add(name)
-        for dep in registry[name].requires:
+        if name not in registry.stages:
+            raise StageError(name, "is not an installed stage", list(registry.order()))
+        needed.add(name)
+        for dep in registry.stages[name].requires:
             visit(dep)
-        visiting.discard(name)
-        order.append(name)
 
     for name in requested:
         visit(name)
-    return order
+    return [name for name in registry.order() if name in needed]
 
 
 def _section(conf_dict: dict[str, Any], key: str) -> Any:
@@ -97,7 +99,7 @@ def _section(conf_dict: dict[str, Any], key: str) -> Any:
 
 
 def fingerprint(stage: str, conf_dict: dict[str, Any], config_keys: tuple[str, ...], inputs: dict[str, str]) -> str:
-    """SHA-256 (hex) of the stage name, package version, its config sections and input digests."""
+    """SHA-256 (hex) of the stage name, package version, its config sections and input content digests."""
     payload = {
         "stage": stage,
         "version": __version__,
@@ -108,42 +110,86 @@ def fingerprint(stage: str, conf_dict: dict[str, Any], config_keys: tuple[str, .
 
 
 def _config_yaml(conf_dict: dict[str, Any], keys: tuple[str, ...]) -> str:
-    import yaml
-
     return yaml.safe_dump({k: _section(conf_dict, k) for k in keys}, sort_keys=False)
 
 
-def run_stages(conf: SwingoptConf, conf_dict: dict[str, Any], run_dir: Path, registry: dict[str, type] | None = None) -> RunResult:
-    """Run the configured stages in ``run_dir``.
+def differing_keys(a: Any, b: Any, prefix: str = "") -> list[str]:
+    """Dotted keys whose values differ between two plain config trees (a key only one side has counts)."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        out = []
+        for k in sorted(set(a) | set(b), key=str):
+            out += differing_keys(a.get(k, "<absent>"), b.get(k, "<absent>"), f"{prefix}{k}.")
+        return out
+    return [] if a == b else [prefix.rstrip(".")]
+
+
+def check_given_input(stage: type[Stage], prov: Provenance, conf_dict: dict[str, Any], path: Path) -> None:
+    """Refuse an ``inputs.<stage>`` artefact made under other values of the config groups its stage reads.
+
+    Raises:
+        ArtefactError: naming the keys that differ (at most 8), their values in the file and in this run.
+    """
+    made = prov.config()
+    diff = [k for group in stage.config_keys for k in differing_keys(made.get(group, "<absent>"), conf_dict.get(group), f"{group}.")]
+    if diff:
+        shown = ", ".join(f"{k} (file {_lookup(made, k)!r}, run {_lookup(conf_dict, k)!r})" for k in diff[:8])
+        more = f" and {len(diff) - 8} more" if len(diff) > 8 else ""
+        raise ArtefactError(path, f"made under another config than this run's for stage '{stage.name}': {shown}{more}; "
+                                  "run with the same values, or let the stage recompute (drop inputs."
+                                  f"{stage.name})")
+
+
+def _lookup(tree: Any, key: str) -> Any:
+    for part in key.split("."):
+        if not isinstance(tree, dict) or part not in tree:
+            return "<absent>"
+        tree = tree[part]
+    return tree
+
+
+def _given_inputs(conf: Any, conf_dict: dict[str, Any], registry: Registry) -> dict[str, tuple[Path, str]]:
+    """The artefacts given with ``inputs.<stage>``: validated, of that stage, made under this run's config."""
+    provided = {}
+    for name, given in conf.inputs.given().items():
+        art = read_artefact(given, expected_stage=name)  # raises ArtefactError: truncated, foreign, wrong stage
+        check_given_input(registry.stages[name], art.provenance, conf_dict, art.path)
+        provided[name] = (art.path.resolve(), art.provenance.content_sha256)
+        log.info("input %s: %s (given, not recomputed)", name, provided[name][0])
+    return provided
+
+
+def run_stages(conf: Any, conf_dict: dict[str, Any], run_dir: Path, registry: Registry) -> RunResult:
+    """Run the configured stages in ``run_dir`` (the caller holds the run dir's lock).
 
     Args:
         conf: validated config.
         conf_dict: the same config as plain containers (resolved), for fingerprints.
         run_dir: folder of the artefacts (the Hydra run dir).
-        registry: stage classes by name (default: :data:`swingopt.stages.STAGES`).
-    """
-    from swingopt.stages import STAGES, StageContext
+        registry: the stages.
 
-    registry = STAGES if registry is None else registry
+    Raises:
+        SwingoptError: a stage's preflight or run fails, or an input artefact is invalid.
+    """
     run_dir = Path(run_dir)
-    run_dir.mkdir(parents=True, exist_ok=True)
-    for stale in remove_stale_tmp(run_dir):
-        log.warning("removed %s, left by an interrupted run", stale.name)
-    provided = {}
-    for name, given in conf.inputs.given().items():
-        art = read_artefact(given, expected_stage=name)  # raises ArtefactError: truncated, foreign, wrong stage
-        provided[name] = art.path.resolve()
-        log.info("input %s: %s (given, not recomputed)", name, provided[name])
+    provided = _given_inputs(conf, conf_dict, registry)
     order = plan(list(conf.stages), registry, tuple(provided))
-    stages = {name: registry[name]() for name in order}
+    stages = {name: registry.stages[name]() for name in order}
     for name in order:  # check every stage's config before any artefact is written
         stages[name].preflight(conf)
     log.info("stages: %s (run dir %s)", " -> ".join(order), run_dir)
     records = []
     for k, name in enumerate(order, 1):
         stage = stages[name]
-        inputs = {dep: provided.get(dep, run_dir / registry[dep].produces()) for dep in stage.requires}
-        digests = {dep: file_digest(p) for dep, p in inputs.items()}
+        inputs, digests = {}, {}
+        for dep in stage.requires:
+            if dep in provided:
+                inputs[dep], digests[dep] = provided[dep]
+            else:
+                inputs[dep] = run_dir / registry.stages[dep].produces()
+                prov = read_provenance(inputs[dep])
+                if prov is None:
+                    raise ArtefactError(inputs[dep], f"input of stage '{name}' is missing or invalid")
+                digests[dep] = prov.content_sha256
         fp = fingerprint(name, conf_dict, stage.config_keys, digests)
         path = run_dir / stage.produces()
         prov = read_provenance(path)

@@ -16,6 +16,7 @@ opens offline and references no external URL.
 
 from __future__ import annotations
 
+import importlib
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -29,13 +30,10 @@ from swingopt.pipeline import __version__
 from swingopt.pipeline.artefacts import Artefact, read_artefact
 from swingopt.pipeline.atomic import atomic_write_text
 from swingopt.pipeline.errors import ArtefactError
-from swingopt.reports.sections import Section, renderer_for
-from swingopt.reports.sections.generic import provenance_html
-from swingopt.reports.sections.offline import STAGE as OFFLINE_STAGE
-from swingopt.reports.sections.presets import render_presets
-
-STAGE_ORDER: tuple[str, ...] = ("model", "keypose", "offline", "patterns", "validate", "online")
-"""Pipeline order of the stages; unknown stages follow, alphabetically."""
+from swingopt.pipeline.registry import Registry, load_registry
+from swingopt.reports.sections import Renderer, Section
+from swingopt.reports.sections.generic import provenance_html, render_generic
+from swingopt.reports.sections.presets import PRESETS_AFTER, render_presets
 
 REPORT_NAME = "report.html"
 TEMPLATE_NAME = "report.html.j2"
@@ -64,10 +62,21 @@ class RenderedSection:
     provenance: str
 
 
-def stage_sort_key(art: Artefact) -> tuple[int, str, str]:
-    """Sort key: known stages in pipeline order, then unknown ones by name, then file name."""
-    rank = STAGE_ORDER.index(art.stage) if art.stage in STAGE_ORDER else len(STAGE_ORDER)
+def stage_sort_key(art: Artefact, registry: Registry | None = None) -> tuple[int, str, str]:
+    """Sort key: installed stages in data-flow order, then unknown ones by name, then file name."""
+    order = (load_registry() if registry is None else registry).order()
+    rank = order.index(art.stage) if art.stage in order else len(order)
     return rank, art.stage, art.path.name
+
+
+def renderer_for(stage: str, registry: Registry | None = None) -> Renderer:
+    """The renderer the stage declares (``Stage.report``), or the generic one."""
+    registry = load_registry() if registry is None else registry
+    spec = registry.stages[stage].report if stage in registry.stages else None
+    if spec is None:
+        return render_generic
+    module, _, name = spec.partition(":")
+    return getattr(importlib.import_module(module), name)
 
 
 def load_artefacts(run_dir: Path) -> list[Artefact]:
@@ -140,7 +149,7 @@ def render_sections(artefacts: list[Artefact], included: Sequence[Artefact] = ()
         )
     comparison = render_presets(artefacts, [s.anchor for s in out], [s.file for s in out])
     if comparison is not None:
-        last = max(i for i, a in enumerate(artefacts) if a.stage == OFFLINE_STAGE)
+        last = max(i for i, a in enumerate(artefacts) if a.stage == PRESETS_AFTER)
         out.insert(last + 1, RenderedSection(
             stage=comparison.stage, title=comparison.title, anchor=_anchor(comparison.stage, used), file="",
             html=comparison.html, provenance="",

@@ -8,15 +8,9 @@ keypose    Table I key poses with fixed flat feet (IK)           model
 offline    optimal B-spline swing, Eqs. 9-15, verified at 1 kHz  keypose
 validate   the swing in PyBullet with a ZMP stabiliser: verdict  offline
 =========  ===================================================  ==============
+
+Each stage is a package (``stages/<name>/``: ``stage.py`` the :class:`~swingopt.pipeline.stage.Stage`,
+``config.py`` its schema, ``messages.py`` its channels, ``report.py`` its report section),
+registered by one entry point in ``pyproject.toml`` (``[project.entry-points."swingopt.stages"]``)
+and configured by its group ``conf/<group>/``. See docs/architecture.md.
 """
-
-from swingopt.stages.base import Stage, StageContext
-from swingopt.stages.keypose import KeyposeStage
-from swingopt.stages.model import ModelStage
-from swingopt.stages.offline.stage import OfflineStage
-from swingopt.stages.validate.stage import ValidateStage
-
-STAGES: dict[str, type[Stage]] = {cls.name: cls for cls in (ModelStage, KeyposeStage, OfflineStage, ValidateStage)}
-"""Implemented stages by name."""
-
-__all__ = ["STAGES", "Stage", "StageContext"]

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from swingopt.pipeline.config import RobotConf
+from configs import conf
 
 
 def swingopt_cmd(*args: str, cwd: Path, timeout: float = 300, env_extra: dict | None = None) -> subprocess.CompletedProcess:
@@ -23,7 +23,7 @@ def swingopt_cmd(*args: str, cwd: Path, timeout: float = 300, env_extra: dict | 
 def swing_model():
     from swingopt.robots.loader import build_swing_model
 
-    return build_swing_model(RobotConf())
+    return build_swing_model(conf().robot)
 
 
 @pytest.fixture(scope="session")

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import dataclasses
+import re
+
 import hashlib
 import io
 import json
@@ -105,7 +108,8 @@ def test_round_trip_channels_messages_attachments_provenance(artefact: Path) -> 
     art = read_artefact(artefact, expected_stage="keypose")
     assert art.path == artefact
     assert art.stage == "keypose"
-    assert art.provenance == make_prov()
+    assert dataclasses.replace(art.provenance, content_sha256="") == make_prov()
+    assert re.fullmatch(r"[0-9a-f]{64}", art.provenance.content_sha256)
     assert art.provenance.inputs == {"robot.mcap": "a" * 64, "ball.mcap": "b" * 64}
     assert art.provenance.wall_time_s == 0.123456789
     assert art.channels == {
@@ -333,8 +337,11 @@ def test_foreign_mcap_without_provenance(tmp_path: Path) -> None:
 
 def test_malformed_provenance_record(tmp_path: Path) -> None:
     p = tmp_path / "odd.mcap"
-    _plain_mcap(p, metadata={"stage": "keypose"})
+    _plain_mcap(p, metadata={"format": "2", "stage": "keypose"})
     with pytest.raises(ArtefactError, match="malformed provenance.*fingerprint"):
+        read_artefact(p)
+    _plain_mcap(p, metadata={**make_prov().to_metadata(), "format": "1"})
+    with pytest.raises(ArtefactError, match="provenance format '1'.*rerun"):
         read_artefact(p)
 
 
@@ -384,7 +391,27 @@ def test_wrong_expected_stage_names_both(artefact: Path) -> None:
 
 
 def test_read_provenance_of_valid_file(artefact: Path) -> None:
-    assert read_provenance(artefact) == make_prov()
+    prov = read_provenance(artefact)
+    assert prov is not None and dataclasses.replace(prov, content_sha256="") == make_prov()
+
+
+def test_content_digest_ignores_provenance_and_follows_the_content(tmp_path: Path) -> None:
+    """Two files with the same content and other provenance (times, fingerprint) share content_sha256; another
+    message changes it."""
+    def write(path: Path, value: float, created: str) -> str:
+        with ArtefactWriter(path, "keypose") as w:
+            w.add_channel("/x", "swingopt.X", {"type": "object"})
+            w.write("/x", {"v": value}, 0)
+            w.attach("a.bin", b"abc", "application/octet-stream")
+            w.set_provenance(dataclasses.replace(make_prov(), created_utc=created, wall_time_s=value))
+        prov = read_provenance(path)
+        assert prov is not None
+        return prov.content_sha256
+
+    a = write(tmp_path / "a.mcap", 1.0, "2025-01-01T00:00:00Z")
+    b = write(tmp_path / "b.mcap", 1.0, "2026-06-06T06:06:06Z")
+    c = write(tmp_path / "c.mcap", 2.0, "2025-01-01T00:00:00Z")
+    assert a == b != c and file_digest(tmp_path / "a.mcap") != file_digest(tmp_path / "b.mcap")
 
 
 def test_file_digest_matches_hashlib(artefact: Path) -> None:

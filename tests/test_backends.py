@@ -19,15 +19,11 @@ from swingopt.stages.offline.solver import solve_swing
 
 @pytest.fixture(scope="module")
 def small_problem(swing_model):
-    from omegaconf import OmegaConf
-
-    import swingopt.conf as conf
-    from swingopt.pipeline.config import KeyposeConf
-    from swingopt.stages.keypose import solve_key_poses
+    from configs import conf as composed
+    from swingopt.stages.keypose.stage import solve_key_poses
     from swingopt.stages.offline.problem import ProblemSettings, SwingProblem
 
-    table = OmegaConf.load(conf.__path__[0] + "/keypose/table1.yaml")
-    kp = OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(KeyposeConf), table))
+    kp = composed().keypose
     _, soles, solved = solve_key_poses(kp, swing_model)
     keys = np.stack([s.q for s in solved])
     settings = ProblemSettings(n_ctrl=11, degree=5, grid_rate_hz=5, use_zmp=False, use_collision=False)

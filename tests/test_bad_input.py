@@ -90,13 +90,13 @@ def test_missing_robot_yaml(tmp_path):
 ])
 def test_non_positive_length_or_mass(tmp_path, override, key, value):
     err = _fails(tmp_path, override)
-    assert f"config key '{key}' has invalid value {value}" in err and "> 0" in err
+    assert f"config key '{key}' has invalid value {value}" in err and "0 < x" in err
 
 
 @pytest.mark.parametrize("override,key,value,allowed", [
-    ("offline.contact_wrench_mu=0", "offline.contact_wrench_mu", "0.0", "null or 0 < mu <= 2"),
+    ("offline.contact_wrench_mu=0", "offline.contact_wrench_mu", "0.0", "null or a finite number with 0 < x <= 2"),
     ("offline.collision_softness_m=0.05", "offline.collision_softness_m", "0.05", "0 <= s < offline.collision_margin_m (0.03)"),
-    ("offline.optimality_tolerance=2", "offline.optimality_tolerance", "2.0", "null or 0 < tolerance < 1"),
+    ("offline.optimality_tolerance=2", "offline.optimality_tolerance", "2.0", "null or a finite number with 0 < x < 1"),
 ])
 def test_offline_values_beyond_the_paper(tmp_path, override, key, value, allowed):
     err = _fails(tmp_path, "stages=[offline]", override)
@@ -121,7 +121,7 @@ def test_unknown_key_is_rejected_by_the_schema(tmp_path):
 
 def test_unknown_stage(tmp_path):
     err = _fails(tmp_path, "stages=[keypose,swing]")
-    assert "config key 'stages' has invalid value 'swing'" in err and "keypose" in err
+    assert "config key 'stages' has invalid value ['keypose', 'swing']" in err and "element 'swing'" in err and "'validate'" in err
 
 
 def test_truncated_mcap_as_input(tmp_path, pipeline_run):
@@ -165,7 +165,7 @@ def test_second_robot_is_a_folder_plus_a_config_file(tmp_path):
     (folder / "robot.yaml").write_text((folder / "robot.yaml").read_text().replace("name: jaxon", "name: jaxon_copy"))
     conf = tmp_path / "myconf" / "robot"
     conf.mkdir(parents=True)
-    (conf / "jaxon_copy.yaml").write_text(f"name: jaxon_copy\ndir: {folder}\nracket:\n  length: 0.66\n")
+    (conf / "jaxon_copy.yaml").write_text(f"defaults:\n  - jaxon\n  - _self_\nname: jaxon_copy\ndir: {folder}\nracket:\n  length: 0.66\n")
     run = tmp_path / "run"
     proc = swingopt_cmd(f"hydra.run.dir={run}", f"hydra.searchpath=[file://{tmp_path / 'myconf'}]", "robot=jaxon_copy", *FAST, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr

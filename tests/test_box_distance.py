@@ -7,9 +7,8 @@ import numpy as np
 import pytest
 import torch
 from conftest import swingopt_cmd
-from omegaconf import OmegaConf
 
-from swingopt.pipeline.config import KeyposeConf
+from configs import conf
 from swingopt.pipeline.errors import EXIT_CODE
 from swingopt.robots.box_distance import BoxPairDistances
 from swingopt.robots.collision import PairDistances
@@ -68,10 +67,9 @@ def test_far_pair_reports_the_query_distance_and_a_zero_row():
 
 @pytest.fixture(scope="module")
 def jaxon(swing_model):
-    from swingopt.stages.keypose import solve_key_poses
+    from swingopt.stages.keypose.stage import solve_key_poses
 
-    table = OmegaConf.load(__import__("swingopt.conf", fromlist=["x"]).__path__[0] + "/keypose/table1.yaml")
-    kp = OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(KeyposeConf), table))
+    kp = conf().keypose
     keys = torch.tensor(np.stack([s.q for s in solve_key_poses(kp, swing_model)[2]]))
     # robot.yaml's pairs plus the one it leaves out because its boxes overlap in Table I's hitting pose
     pairs = list(swing_model.desc.collision_pairs) + [("RARM_LINK3", "CHEST_LINK2")]

@@ -27,9 +27,9 @@ def test_default_run_writes_one_mcap_per_stage_and_a_report(pipeline_run: Path):
     assert prov.stage == "keypose" and "model" in prov.inputs and prov.wall_time_s > 0
     assert "angles_deg" in prov.config_yaml and "racket" in prov.config_yaml
     # the input digest is the model artefact's actual digest
-    from swingopt.pipeline.artefacts import file_digest
+    from swingopt.pipeline.artefacts import read_provenance
 
-    assert prov.inputs["model"] == file_digest(pipeline_run / "model.mcap")
+    assert prov.inputs["model"] == read_provenance(pipeline_run / "model.mcap").content_sha256
     for msg in (m for _, m in kp.messages("/keypose/poses")):
         assert max(msg["residuals"][k] for k in ("left_sole_position_m", "right_sole_position_m")) <= 1e-6
         assert max(msg["residuals"][k] for k in ("left_sole_rotation_rad", "right_sole_rotation_rad")) <= 1e-6

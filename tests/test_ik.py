@@ -8,18 +8,17 @@ import numpy as np
 import pytest
 from omegaconf import OmegaConf
 
-from swingopt.pipeline.config import KeyposeConf
+from swingopt.stages.keypose.config import KeyposeConf
+from configs import conf
 from swingopt.pipeline.errors import SolverError
 from swingopt.robots.assembly import SWEET_SPOT_FRAME
 from swingopt.robots.ik import FrameTarget, solve_ik
 from swingopt.robots.racket_ik import solve_racket_ik
-from swingopt.stages.keypose import fit_root, sole_residuals, solve_key_poses
-
-TABLE = OmegaConf.load(__import__("swingopt.conf", fromlist=["x"]).__path__[0] + "/keypose/table1.yaml")
-
+from swingopt.stages.keypose.stage import fit_root, sole_residuals, solve_key_poses
 
 def _kp_conf(**changes) -> KeyposeConf:
-    base = OmegaConf.merge(OmegaConf.structured(KeyposeConf), TABLE, changes)
+    """The composed keypose group (conf/keypose/table1.yaml) with ``changes`` merged in."""
+    base = OmegaConf.merge(OmegaConf.structured(conf().keypose), changes)
     return OmegaConf.to_object(base)
 
 

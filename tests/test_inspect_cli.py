@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from swingopt.pipeline.artefacts import PROVENANCE_METADATA, ArtefactWriter, Provenance
+from swingopt.pipeline.artefacts import read_provenance, PROVENANCE_METADATA, ArtefactWriter, Provenance
 from swingopt.pipeline.errors import EXIT_CODE
 from swingopt.pipeline.foxglove import add_foxglove_channels, box_scene_message, frame_transforms_message
 from swingopt.pipeline.inspect_cli import main
@@ -51,7 +51,9 @@ def check_summary(doc: dict, path: Path) -> None:
         "package_version": "0.1.0",
         "wall_time_s": 2.5,
         "created_utc": "2025-02-01T08:30:00Z",
+        "content_sha256": read_provenance(path).content_sha256,
     }
+    assert len(doc["provenance"]["content_sha256"]) == 64
     assert doc["channels"] == [
         {"topic": "/robot/scene", "schema": "foxglove.SceneUpdate", "messages": 1},
         {"topic": "/tf", "schema": "foxglove.FrameTransforms", "messages": 3},

@@ -5,24 +5,20 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
-from omegaconf import OmegaConf
 
-from swingopt.pipeline.config import KeyposeConf, OfflineConf
+from configs import conf
 from swingopt.pipeline.errors import InfeasibleError
-from swingopt.stages.keypose import solve_key_poses
+from swingopt.stages.keypose.stage import solve_key_poses
 from swingopt.stages.offline.speed_bound import speed_bound
 from swingopt.stages.offline.stage import build_problem, check_feasible
 from swingopt.stages.offline.verify import verify
 
-TABLE = OmegaConf.load(__import__("swingopt.conf", fromlist=["x"]).__path__[0] + "/keypose/table1.yaml")
-
-
 @pytest.fixture(scope="module")
 def setup(swing_model):
-    kp = OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(KeyposeConf), TABLE))
+    kp = conf().keypose
     _, soles, solved = solve_key_poses(kp, swing_model)
     keys = np.stack([s.q for s in solved])
-    off = OfflineConf(grid_rate_hz=5.0)
+    off = conf("offline.grid_rate_hz=5.0").offline
     prob, tree, pairs = build_problem(swing_model, keys, soles, off)
     x = prob.restore_soles(prob.warm_start(1.6))
     return prob, tree, pairs, keys, soles, x
@@ -105,10 +101,10 @@ def test_linear_families_are_exact(setup):
 def test_infeasible_zmp_margin_names_the_family(setup):
     prob, _, pairs, *_ = setup
     with pytest.raises(InfeasibleError, match="'zmp'.*offline.zmp_margin_m.*inradius"):
-        check_feasible(prob, OfflineConf(zmp_margin_m=0.5), pairs)
+        check_feasible(prob, conf("offline.zmp_margin_m=0.5").offline, pairs)
     with pytest.raises(InfeasibleError, match="'collision'.*offline.collision_margin_m"):
-        check_feasible(prob, OfflineConf(collision_margin_m=0.5), pairs)
-    check_feasible(prob, OfflineConf(), pairs)  # the defaults are feasible
+        check_feasible(prob, conf("offline.collision_margin_m=0.5").offline, pairs)
+    check_feasible(prob, conf().offline, pairs)  # the composed paper preset is feasible
 
 
 def test_speed_bound_is_an_upper_bound(swing_model, setup):
@@ -197,8 +193,7 @@ def test_extended_families_jacobians_match_finite_differences(swing_model, setup
     from swingopt.stages.offline.stage import build_problem
 
     prob0, *_, keys, soles, x = setup
-    prob, tree, _ = build_problem(swing_model, keys, soles, OfflineConf(grid_rate_hz=2.0, torque_limit_fraction=0.8, friction_mu=0.5, yaw_moment=True,
-                                                                   contact_wrench_mu=0.7))
+    prob, tree, _ = build_problem(swing_model, keys, soles, conf("offline.grid_rate_hz=2.0", "offline.torque_limit_fraction=0.8", "offline.friction_mu=0.5", "offline.yaw_moment=true", "offline.contact_wrench_mu=0.7").offline)
     assert set(prob.extra_families) == {"torque", "friction", "yaw_moment", "contact_wrench"}
     x = prob.restore_soles(prob.warm_start(1.6))
     names = prob.km.dof_names
@@ -221,7 +216,7 @@ def test_extended_families_jacobians_match_finite_differences(swing_model, setup
 def test_refining_one_family_adds_rows_only_to_it_with_exact_jacobians(swing_model, setup):
     """The exchange step adds times to one family's grid: its rows grow, the others stay, FD still holds."""
     _, _, _, keys, soles, x = setup
-    prob, tree, pairs = build_problem(swing_model, keys, soles, OfflineConf(grid_rate_hz=5.0))
+    prob, tree, pairs = build_problem(swing_model, keys, soles, conf("offline.grid_rate_hz=5.0").offline)
     z, _ = prob.unpack(x)
     before = {f.name: len(f.values) for f in prob.inequalities(x)}
     added = prob.refine_grid([0.33, 1.27, 1.27, 2.0], "zmp")  # 2.0 is on the 5 Hz grid already
@@ -259,7 +254,7 @@ def test_torque_rows_screened_at_the_warm_start_and_added_where_violated(swing_m
     from swingopt.stages.offline.verify import violated_rows
 
     *_, keys, soles, _ = setup
-    off = OfflineConf(grid_rate_hz=2.0, torque_limit_fraction=0.8, torque_screen=0.25)
+    off = conf("offline.grid_rate_hz=2.0", "offline.torque_limit_fraction=0.8", "offline.torque_screen=0.25").offline
     prob, _, _ = build_problem(swing_model, keys, soles, off)
     x = prob.restore_soles(prob.warm_start(1.6))
     fn, labels = prob.extra_families["torque"]
@@ -273,7 +268,7 @@ def test_torque_rows_screened_at_the_warm_start_and_added_where_violated(swing_m
     fam = prob.extra(prob.unpack(x)[0], "torque")
     assert len(fam.values) == len(rows) * len(prob.grid) and fam.labels[: len(rows)] == [labels[i] for i in rows]
     # a limit of 2 % of the peak torque: every joint left out that exceeds it on the dense grid is named
-    off2 = OfflineConf(grid_rate_hz=2.0, torque_limit_fraction=0.02)
+    off2 = conf("offline.grid_rate_hz=2.0", "offline.torque_limit_fraction=0.02").offline
     prob2, _, _ = build_problem(swing_model, keys, soles, off2)
     prob2.active_rows["torque"] = np.array([0])
     s = __import__("swingopt.stages.offline.verify", fromlist=["x"]).dense_samples(prob2, x, 100.0)
@@ -309,7 +304,7 @@ def test_extra_collision_pairs_join_the_family(swing_model, setup):
     """offline.extra_collision_pairs adds pairs to robot.yaml's (a repeated pair, in either order, is kept once)."""
     _, _, _, keys, soles, x = setup
     extra = [["RACKET", "LARM_LINK6"], ["LARM_LINK6", "RACKET"], ["RARM_LINK5", "CHEST_LINK2"]]
-    prob, _, pairs = build_problem(swing_model, keys, soles, OfflineConf(grid_rate_hz=2.0, extra_collision_pairs=extra))
+    prob, _, pairs = build_problem(swing_model, keys, soles, conf("offline.grid_rate_hz=2.0", "offline.extra_collision_pairs=[[RACKET,LARM_LINK6],[LARM_LINK6,RACKET],[RARM_LINK5,CHEST_LINK2]]").offline)
     base = [f"{a}-{b}" for a, b in swing_model.desc.collision_pairs]
     assert pairs.names == base + ["RACKET-LARM_LINK6"]
     fam = prob.collision(prob.unpack(x)[0])

@@ -25,7 +25,7 @@ from swingopt.pipeline.atomic import atomic_open
 from swingopt.pipeline.errors import EXIT_CODE, ArtefactError
 from swingopt.pipeline.foxglove import box_scene_message, frame_transforms_message
 from swingopt.reports import builder, cli, figures
-from swingopt.reports.sections import SECTION_RENDERERS, Section, load_renderers, renderer_for
+from swingopt.reports.sections import Section
 from swingopt.reports.sections.generic import render_generic
 
 PLOTLY_JS = plotly.offline.get_plotlyjs()
@@ -218,13 +218,12 @@ def test_truncated_mcap_raises_and_writes_nothing(tmp_path: Path) -> None:
 
 def test_stage_order_and_generic_sections(tmp_path: Path) -> None:
     write_plain_artefact(tmp_path / "zz.mcap", "zeta_custom")
-    write_plain_artefact(tmp_path / "a_online.mcap", "online")
     write_plain_artefact(tmp_path / "b.mcap", "alpha_custom")
     write_plain_artefact(tmp_path / "offline.mcap", "offline")
     write_keypose_artefact(tmp_path / "keypose.mcap", with_images=False)
     html = builder.build_report(tmp_path).read_text(encoding="utf-8")
     stages = re.findall(r'<section class="stage" id="stage-([^"]+)"', html)
-    assert stages == ["keypose", "offline", "online", "alpha_custom", "zeta_custom"]
+    assert stages == ["keypose", "offline", "alpha_custom", "zeta_custom"]  # data-flow order, then unknown by name
     sec = _section(html, "stage-zeta_custom")
     assert "No dedicated renderer" in sec
     assert "<td>/zeta_custom/summary</td><td>swingopt.Zeta_CustomSummary</td><td>3</td>" in sec
@@ -235,10 +234,11 @@ def test_stage_order_and_generic_sections(tmp_path: Path) -> None:
 
 
 def test_registry_and_fallback() -> None:
-    reg = load_renderers()
-    assert "keypose" in reg and reg is SECTION_RENDERERS
-    assert renderer_for("keypose") is reg["keypose"]
-    assert renderer_for("no-such-stage") is render_generic
+    """Each installed stage's declared renderer is used; a stage without one (or not installed) gets the generic one."""
+    from swingopt.stages.keypose.report import render_keypose
+
+    assert builder.renderer_for("keypose") is render_keypose
+    assert builder.renderer_for("no-such-stage") is render_generic
 
 
 def test_duplicate_stage_gets_unique_anchor(tmp_path: Path) -> None:
@@ -248,9 +248,26 @@ def test_duplicate_stage_gets_unique_anchor(tmp_path: Path) -> None:
     assert re.findall(r'<section class="stage" id="([^"]+)"', html) == ["stage-offline", "stage-offline-2"]
 
 
+def custom_patterns_section(art) -> Section:
+    """The renderer a fake ``patterns`` stage declares."""
+    return Section(art.stage, "Custom patterns", "<p>CUSTOM-BODY</p>")
+
+
 def test_registered_renderer_is_used(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A stage of the registry that declares ``report = "module:function"`` gets that section."""
+    from swingopt.pipeline.registry import Registry, load_registry
+    from swingopt.pipeline.stage import Stage
+
+    class PatternsStage(Stage):
+        name = "patterns"
+        report = f"{__name__}:custom_patterns_section"
+
+        def run(self, ctx, out) -> None:  # pragma: no cover - never run
+            raise NotImplementedError
+
+    fake = Registry.of([*load_registry().stages.values(), PatternsStage])
+    monkeypatch.setattr(builder, "load_registry", lambda: fake)
     write_plain_artefact(tmp_path / "patterns.mcap", "patterns")
-    monkeypatch.setitem(SECTION_RENDERERS, "patterns", lambda art: Section(art.stage, "Custom patterns", "<p>CUSTOM-BODY</p>"))
     html = builder.build_report(tmp_path).read_text(encoding="utf-8")
     sec = _section(html, "stage-patterns")
     assert "CUSTOM-BODY" in sec and "Custom patterns" in sec and "No dedicated renderer" not in sec

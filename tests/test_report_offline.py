@@ -23,8 +23,7 @@ from test_report_browser import _rendered_plots, _run_chromium
 
 from swingopt.pipeline.artefacts import ArtefactWriter, read_artefact
 from swingopt.reports import builder, figures
-from swingopt.reports.sections import load_renderers, renderer_for
-from swingopt.reports.sections.offline import STAGE, render_offline
+from swingopt.stages.offline.report import STAGE, render_offline
 
 FIGURE_MARK = 'class="plotly-graph-div"'
 PLOT_TITLES = ("cf. Fig. 5", "cf. Fig. 6", "ZMP path and COM projection", "Solver convergence")
@@ -64,7 +63,7 @@ def paper_sec(offline_run: tuple[Path, str]) -> str:
 
 
 def test_offline_renderer_registered_and_titles_name_the_preset(offline_run: tuple[Path, str]) -> None:
-    assert load_renderers()[STAGE] is render_offline and renderer_for("offline") is render_offline
+    assert builder.renderer_for(STAGE) is render_offline
     _, html = offline_run
     # two offline artefacts with summaries: the presets comparison follows them
     assert re.findall(r'<section class="stage" id="([^"]+)"', html) == [

@@ -20,7 +20,8 @@ from offline_fixtures import MARGIN_FAMILIES, PRESETS, VIOLATED_MARGIN, write_of
 from report_fixtures import write_keypose_artefact
 
 from swingopt.pipeline.artefacts import read_artefact
-from swingopt.pipeline.config import ReportConf, SwingoptConf, validate
+from swingopt.reports.hook import ReportHook
+from configs import conf
 from swingopt.pipeline.errors import EXIT_CODE, ArtefactError, ConfigError
 from swingopt.reports import builder, cli
 from swingopt.reports.sections.presets import TITLE
@@ -213,15 +214,16 @@ def test_report_cli_include_missing_exits_2(runs: dict[str, Path], tmp_path: Pat
 
 
 def test_report_include_config_validation(runs: dict[str, Path], tmp_path: Path) -> None:
-    validate(SwingoptConf(report=ReportConf(include=[str(runs["ext_file"])])))  # an existing .mcap passes
+    """report.include: an existing artefact passes the report hook's preflight; a missing file or a non-.mcap name does not."""
+    ReportHook().preflight(conf(f"report.include=[{runs['ext_file']}]"), tmp_path)  # an existing .mcap passes
     missing = str(tmp_path / "missing.mcap")
     with pytest.raises(ConfigError) as ei:
-        validate(SwingoptConf(report=ReportConf(include=[str(runs["ext_file"]), missing])))
+        ReportHook().preflight(conf(f"report.include=[{runs['ext_file']},{missing}]"), tmp_path)
     assert (ei.value.key, ei.value.value) == ("report.include", missing) and "file not found" in str(ei.value)
     txt = tmp_path / "notes.txt"
     txt.write_text("x")
     with pytest.raises(ConfigError, match=r"report\.include.*notes\.txt.*\.mcap") as ei:
-        validate(SwingoptConf(report=ReportConf(include=[str(txt)])))
+        conf(f"report.include=[{txt}]")
     assert ei.value.value == str(txt)
 
 

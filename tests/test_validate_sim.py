@@ -9,7 +9,8 @@ import pytest
 import torch
 
 from swingopt.pipeline.artefacts import read_artefact
-from swingopt.pipeline.config import SwingoptConf, validate
+from swingopt.pipeline.config import validate
+from configs import conf as composed
 from swingopt.pipeline.errors import ConfigError
 from swingopt.robots import contact
 from swingopt.robots.dynamics import RigidBodyTree, zmp
@@ -124,7 +125,7 @@ def test_support_polygon_margin_and_projection_match_an_independent_distance():
 @pytest.mark.parametrize("key, value", [("friction_mu", -0.1), ("time_scale", 9.0), ("collision_scope", "some"),
                                         ("variants", ["stabiliser_off", "wind"])])
 def test_bad_validate_values_raise_config_errors_naming_the_key(key, value):
-    conf = SwingoptConf()
+    conf = composed()
     setattr(conf.validate, key, value)
     with pytest.raises(ConfigError) as err:
         validate(conf)

@@ -20,7 +20,7 @@ import pytest
 from conftest import swingopt_cmd
 
 from swingopt.pipeline.artefacts import read_artefact
-from swingopt.pipeline.config import RobotConf
+from configs import conf
 from swingopt.robots.loader import build_swing_model
 from swingopt.stages.validate.reference import build_reference, sole_poses
 from swingopt.stages.validate.run import RunSpec, simulate
@@ -63,7 +63,7 @@ def plans(tmp_path_factory) -> dict[str, Path]:
 
 def _load(path: Path, time_scale: float = 1.0):
     art = read_artefact(path, expected_stage="offline")
-    sm = build_swing_model(RobotConf(), urdf=art.attachments["robot.urdf"].decode())
+    sm = build_swing_model(conf().robot, urdf=art.attachments["robot.urdf"].decode())
     return sm, build_reference(sm, art.first("/offline/spline"), sole_poses(art.first("/offline/support"), sm), time_scale=time_scale)
 
 
@@ -75,7 +75,7 @@ def small(plans):
 def gentle_plan(path: Path):
     """The small plan's initial pose held still, with the racket arm's shoulder moving 0.3 rad and back."""
     art = read_artefact(path, expected_stage="offline")
-    sm = build_swing_model(RobotConf(), urdf=art.attachments["robot.urdf"].decode())
+    sm = build_swing_model(conf().robot, urdf=art.attachments["robot.urdf"].decode())
     spline = dict(art.first("/offline/spline"))
     q0 = np.array(art.first("/offline/samples")["q"])  # q(0) (the first control point is not: unclamped knots)
     ctrl = np.tile(q0, (8, 1))

@@ -16,6 +16,7 @@ collision_margin_m: 0.03
 soles: true               # Eq. 11 (false: the feet constraint removed)
 zmp: true
 collision: true
+extra_collision_pairs: []   # Eq. 13 pairs beyond robot.yaml collision_pairs, e.g. [[RACKET, LARM_LINK6]]
 collision_geometry: boxes     # Eq. 13 on the URDF boxes PyBullet collides | capsules (inside each link's main box): docs/offline.md
 collision_softness_m: 0.005   # smooth minimum over a link pair's box pairs (robots/box_distance.py); 0: the exact, kinked minimum
 # beyond the paper (conf/offline/extended.yaml switches them on)
@@ -27,6 +28,7 @@ contact_wrench_mu: null   # conf/offline/paper_cwc.yaml: the soles' contact wren
 solver: casadi_ipopt      # chosen by measurement: docs/solver_choice.md
 refine_solver: snopt      # the exchange re-solves (warm-started): docs/solver_choice.md
 max_iterations: 300
+optimality_tolerance: null   # of the main solve (null: tolerance)
 refinements: 5             # with the 18 pairs 3 exchange rounds left LARM_LINK3-CHEST_LINK1 2.5 mm short of the tolerance
 refine_optimality_tolerance: 1.0e-4  # re-solves near the optimum: feasibility stays 1e-6
 refine_trigger: 0.5        # refine where a dense-grid violation exceeds half its tolerance

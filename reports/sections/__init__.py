@@ -1,17 +1,15 @@
-"""Per-stage report sections and the registry that maps a stage name to its renderer.
+"""Report sections: the :class:`Section` a renderer returns, the generic renderer, and the sections drawn from several artefacts.
 
-A renderer takes a validated :class:`~swingopt.pipeline.artefacts.Artefact` and
-returns a :class:`Section` whose ``html`` is the stage-specific body; the builder
-adds the provenance block and the section frame. Stages without a registered
-renderer get :func:`swingopt.reports.sections.generic.render_generic`.
-
-Register a renderer with the :func:`register` decorator (or by assigning into
-:data:`SECTION_RENDERERS`) in a module imported by :func:`load_renderers`.
+Each stage declares the renderer of its own section (``Stage.report = "module:function"``,
+a function ``(Artefact) -> Section`` in the stage's package, e.g.
+``swingopt.stages.offline.report:render_offline``); the builder
+(:mod:`swingopt.reports.builder`) finds it through the stage registry. Stages without
+one get :func:`swingopt.reports.sections.generic.render_generic`. Sections drawn from
+several artefacts (the offline presets side by side) live here.
 """
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -36,34 +34,3 @@ class Section:
 
 
 Renderer = Callable[["Artefact"], Section]
-
-SECTION_RENDERERS: dict[str, Renderer] = {}
-"""Stage name to section renderer."""
-
-RENDERER_MODULES: tuple[str, ...] = ("swingopt.reports.sections.model", "swingopt.reports.sections.keypose", "swingopt.reports.sections.offline",
-                                   "swingopt.reports.sections.validate")
-"""Modules that register renderers when imported (later stages append theirs)."""
-
-
-def register(stage: str) -> Callable[[Renderer], Renderer]:
-    """Decorator registering ``fn`` as the section renderer of ``stage``."""
-
-    def deco(fn: Renderer) -> Renderer:
-        SECTION_RENDERERS[stage] = fn
-        return fn
-
-    return deco
-
-
-def load_renderers() -> dict[str, Renderer]:
-    """Import every module in :data:`RENDERER_MODULES` and return the registry."""
-    for name in RENDERER_MODULES:
-        importlib.import_module(name)
-    return SECTION_RENDERERS
-
-
-def renderer_for(stage: str) -> Renderer:
-    """Return the renderer registered for ``stage``, or the generic one."""
-    from swingopt.reports.sections.generic import render_generic
-
-    return load_renderers().get(stage, render_generic)

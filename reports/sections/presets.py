@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING, Any
 
 from swingopt.reports.sections import Section
 from swingopt.reports.sections.generic import esc, html_table
-from swingopt.reports.sections.offline import (
+from swingopt.stages.offline.report import (
     DASH,
     MALFORMED,
     MARGINS_TOPIC,
@@ -42,6 +42,9 @@ from swingopt.reports.sections.offline import (
 
 if TYPE_CHECKING:
     from swingopt.pipeline.artefacts import Artefact
+
+PRESETS_AFTER = STAGE
+"""The section follows the last section of this stage."""
 
 SECTION_STAGE = "offline-presets"
 """``stage`` of the comparison section (its anchor is ``stage-offline-presets``)."""

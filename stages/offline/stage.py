@@ -17,7 +17,6 @@ import numpy as np
 import torch
 
 from swingopt.pipeline.artefacts import ArtefactWriter
-from swingopt.pipeline.config import OfflineConf, SwingoptConf
 from swingopt.pipeline.errors import ConfigError, InfeasibleError, SolverError
 from swingopt.pipeline.foxglove import add_foxglove_channels
 from swingopt.robots.assembly import SWEET_SPOT_FRAME
@@ -26,8 +25,9 @@ from swingopt.robots.collision import PairDistances
 from swingopt.robots.dynamics import STANDARD_GRAVITY, RigidBodyTree, center_of_mass, zmp
 from swingopt.robots.loader import SwingModel, build_swing_model
 from swingopt.robots.support import SolePose
-from swingopt.stages.base import Stage, StageContext
-from swingopt.stages.keypose import SUPPORT_SCHEMA
+from swingopt.pipeline.stage import Stage, StageContext
+from swingopt.stages.offline.config import OfflineConf
+from swingopt.stages.keypose.stage import SUPPORT_SCHEMA
 from swingopt.stages.offline.problem import ProblemSettings, SwingProblem
 from swingopt.stages.offline.solver import SolveResult
 from swingopt.stages.offline.speed_bound import speed_bound
@@ -255,9 +255,13 @@ class OfflineStage(Stage):
 
     name = "offline"
     requires = ("keypose",)
+    config_group = "offline"
+    config_schema = OfflineConf
     config_keys = ("robot", "keypose", "offline")
+    report = "swingopt.stages.offline.report:render_offline"
+    summary = "optimal B-spline swing, Eqs. 9-15, verified at 1 kHz"
 
-    def preflight(self, conf: SwingoptConf) -> None:
+    def preflight(self, conf) -> None:
         problem_settings(conf.offline)
         if conf.offline.extra_collision_pairs:  # unknown links fail before any stage runs
             collision_pairs(build_swing_model(conf.robot), conf.offline)

@@ -28,7 +28,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from swingopt.pipeline.config import ValidateLimitsConf
+from swingopt.stages.validate.config import ValidateLimitsConf
 from swingopt.stages.validate.stabiliser import HalfPlanes
 
 CAUSES = ("fall", "non_sole_contact", "self_collision", "slip", "zmp_outside", "torque_saturation", "velocity_limit",

@@ -13,7 +13,7 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass, replace
 
-from swingopt.pipeline.config import RobustnessConf
+from swingopt.stages.validate.config import RobustnessConf
 from swingopt.stages.validate.run import Push, RunResult, RunSpec, simulate
 
 log = logging.getLogger("swingopt")

@@ -15,11 +15,11 @@ from dataclasses import replace
 import numpy as np
 
 from swingopt.pipeline.artefacts import ArtefactWriter
-from swingopt.pipeline.config import SwingoptConf, ValidateConf
 from swingopt.pipeline.foxglove import add_foxglove_channels
 from swingopt.robots.loader import build_swing_model
-from swingopt.stages.base import Stage, StageContext
-from swingopt.stages.keypose import SUPPORT_SCHEMA
+from swingopt.pipeline.stage import Stage, StageContext
+from swingopt.stages.validate.config import ValidateConf
+from swingopt.stages.keypose.stage import SUPPORT_SCHEMA
 from swingopt.robots.scene import scene_message, tf_message
 from swingopt.stages.validate import robustness
 from swingopt.stages.validate.ball import BallSpec
@@ -127,10 +127,14 @@ class ValidateStage(Stage):
     """Run the planned swing in PyBullet and judge it."""
 
     name = "validate"
+    config_group = "validate"
+    config_schema = ValidateConf
+    report = "swingopt.stages.validate.report:render_validate"
+    summary = "the swing in PyBullet with a ZMP stabiliser: verdict"
     requires = ("offline",)
     config_keys = ("robot", "validate")
 
-    def preflight(self, conf: SwingoptConf) -> None:
+    def preflight(self, conf) -> None:
         run_spec(conf.validate)
 
     def run(self, ctx: StageContext, out: ArtefactWriter) -> None:

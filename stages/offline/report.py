@@ -28,7 +28,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from swingopt.reports import figures
-from swingopt.reports.sections import Section, register
+from swingopt.reports.sections import Section
 from swingopt.reports.sections.generic import DASH, MALFORMED, guarded, missing_note as _missing, num as _num, esc, fmt_sci, html_table, image_gallery, render_generic
 
 if TYPE_CHECKING:
@@ -406,4 +406,3 @@ def _guarded_samples(art: Artefact, parts: list[str]) -> list[dict]:
         return []
 
 
-register(STAGE)(render_offline)

@@ -13,7 +13,7 @@ from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
 from swingopt.reports import figures
-from swingopt.reports.sections import Section, register
+from swingopt.reports.sections import Section
 from swingopt.reports.sections.generic import esc, fmt_sci, html_table, image_gallery
 
 if TYPE_CHECKING:
@@ -132,4 +132,3 @@ def render_keypose(art: Artefact) -> Section:
     return Section(stage=STAGE, title="Key poses (Table I → IK)", html="".join(parts))
 
 
-register(STAGE)(render_keypose)

@@ -27,7 +27,7 @@ import numpy as np
 import plotly.graph_objects as go
 
 from swingopt.reports import figures
-from swingopt.reports.sections import Section, register
+from swingopt.reports.sections import Section
 from swingopt.reports.sections.generic import DASH, guarded, missing_note as _missing, num as _num, esc, html_table, image_gallery, render_generic
 
 if TYPE_CHECKING:
@@ -300,7 +300,6 @@ def robustness_html(table: Mapping[str, Any]) -> str:
                              rows, cls="data robustness")
 
 
-@register(STAGE)
 def render_validate(art: Artefact) -> Section:
     """Render one validate artefact (see the module docstring)."""
     summary = _first(art, SUMMARY_TOPIC)

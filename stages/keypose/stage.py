@@ -26,50 +26,24 @@ import numpy as np
 import torch
 
 from swingopt.pipeline.artefacts import ArtefactWriter
-from swingopt.pipeline.config import FeetConf, KeyposeConf, SwingoptConf
 from swingopt.pipeline.errors import ConfigError, KeyPoseError, SolverError
 from swingopt.pipeline.foxglove import add_foxglove_channels
+from swingopt.pipeline.messages import json_schema
 from swingopt.robots.geometry import matrix_to_quat_xyzw
 from swingopt.robots.ik import IKResult, solve_ik, task_residuals
 from swingopt.robots.loader import SwingModel, build_swing_model
 from swingopt.robots.racket_ik import sole_targets
 from swingopt.robots.support import SolePose, SupportPolygon
-from swingopt.stages.base import Stage, StageContext
+from swingopt.pipeline.stage import Stage, StageContext
+from swingopt.stages.keypose.config import FeetConf, KeyposeConf
+from swingopt.stages.keypose.messages import CHANNELS, POSE_TOPIC, SUPPORT_TOPIC, KeyPose, SoleOnFloor
+from swingopt.stages.keypose.messages import SupportPolygon as SupportMessage
 from swingopt.robots.scene import scene_message, tf_message
 
-POSE_TOPIC = "/keypose/poses"
-SUPPORT_TOPIC = "/keypose/support"
 RESIDUAL_KEYS = ("left_sole_position_m", "left_sole_rotation_rad", "right_sole_position_m", "right_sole_rotation_rad")
 
-_NUM_ARRAY = {"type": "array", "items": {"type": "number"}}
-KEYPOSE_SCHEMA = {
-    "type": "object",
-    "title": "swingopt.KeyPose",
-    "properties": {
-        "name": {"type": "string"},
-        "index": {"type": "integer"},
-        "dof_names": {"type": "array", "items": {"type": "string"}},
-        "q": _NUM_ARRAY,
-        "joint_names": {"type": "array", "items": {"type": "string"}},
-        "table_deg": _NUM_ARRAY,
-        "solved_deg": _NUM_ARRAY,
-        "lower_deg": _NUM_ARRAY,
-        "upper_deg": _NUM_ARRAY,
-        "fixed": {"type": "array", "items": {"type": "boolean"}},
-        "residuals": {"type": "object"},
-        "table_residuals": {"type": "object"},
-        "iterations": {"type": "integer"},
-        "weighted_rms_deviation_deg": {"type": "number"},
-    },
-    "required": ["name", "index", "dof_names", "q", "joint_names", "table_deg", "solved_deg", "residuals"],
-}
-_SOLE = {"type": "object", "properties": {"xyz": _NUM_ARRAY, "yaw_rad": {"type": "number"}, "corners_xy": {"type": "array"}}}
-SUPPORT_SCHEMA = {
-    "type": "object",
-    "title": "swingopt.SupportPolygon",
-    "properties": {"left_sole": _SOLE, "right_sole": _SOLE, "hull_xy": {"type": "array"}},
-    "required": ["left_sole", "right_sole", "hull_xy"],
-}
+SUPPORT_SCHEMA = json_schema(SupportMessage)
+"""JSON Schema of the support polygon, for stages that copy keypose's message onto their own channel."""
 
 
 @dataclass(frozen=True)
@@ -215,9 +189,14 @@ class KeyposeStage(Stage):
 
     name = "keypose"
     requires = ("model",)
+    config_group = "keypose"
+    config_schema = KeyposeConf
     config_keys = ("robot", "keypose")
+    channels = CHANNELS
+    report = "swingopt.stages.keypose.report:render_keypose"
+    summary = "Table I key poses with fixed flat feet (IK)"
 
-    def preflight(self, conf: SwingoptConf) -> None:
+    def preflight(self, conf) -> None:
         key_pose_table(conf.keypose, build_swing_model(conf.robot))
 
     def run(self, ctx: StageContext, out: ArtefactWriter) -> None:
@@ -226,30 +205,28 @@ class KeyposeStage(Stage):
         km = sm.kinematics
         table, soles, solved = solve_key_poses(ctx.conf.keypose, sm, ctx.log)
 
-        out.add_channel(POSE_TOPIC, "swingopt.KeyPose", KEYPOSE_SCHEMA)
-        out.add_channel(SUPPORT_TOPIC, "swingopt.SupportPolygon", SUPPORT_SCHEMA)
+        out.add_channel(POSE_TOPIC, KeyPose)
+        out.add_channel(SUPPORT_TOPIC, SupportMessage)
         add_foxglove_channels(out)
         lower, upper = np.degrees(km.limits.lower), np.degrees(km.limits.upper)
         w = table.weights[6:]
         for k, sp in enumerate(solved):
             t_ns = k * 1_000_000_000
             dev = np.degrees(sp.q[6:] - table.q[k, 6:])
-            out.write(POSE_TOPIC, {
-                "name": sp.name, "index": k, "dof_names": km.dof_names, "q": sp.q,
-                "joint_names": km.joint_names, "table_deg": np.degrees(table.q[k, 6:]), "solved_deg": np.degrees(sp.q[6:]),
-                "lower_deg": lower, "upper_deg": upper, "fixed": table.held.tolist(),
-                "residuals": {**sp.residuals, "joint_limit_violation_rad": sp.ik.limit_violation_rad},
-                "table_residuals": {**sp.table_residuals, "joint_limit_violation_rad": 0.0},
-                "iterations": sp.ik.iterations,
-                "weighted_rms_deviation_deg": float(np.sqrt(np.sum(w * dev**2) / max(np.sum(w > 0), 1))),
-            }, t_ns)
+            out.write(POSE_TOPIC, KeyPose(
+                name=sp.name, index=k, dof_names=km.dof_names, q=sp.q, joint_names=km.joint_names,
+                table_deg=np.degrees(table.q[k, 6:]), solved_deg=np.degrees(sp.q[6:]), lower_deg=lower, upper_deg=upper,
+                fixed=table.held.tolist(), residuals={**sp.residuals, "joint_limit_violation_rad": sp.ik.limit_violation_rad},
+                table_residuals={**sp.table_residuals, "joint_limit_violation_rad": 0.0}, iterations=sp.ik.iterations,
+                weighted_rms_deviation_deg=float(np.sqrt(np.sum(w * dev**2) / max(np.sum(w > 0), 1))),
+            ), t_ns)
             out.write("/tf", tf_message(km, sp.q, t_ns), t_ns)
         poly = SupportPolygon.of(soles["left"], soles["right"], sm.desc.soles["left"], sm.desc.soles["right"])
-        out.write(SUPPORT_TOPIC, {
-            "left_sole": {"xyz": soles["left"].position, "yaw_rad": soles["left"].yaw, "corners_xy": poly.left_corners},
-            "right_sole": {"xyz": soles["right"].position, "yaw_rad": soles["right"].yaw, "corners_xy": poly.right_corners},
-            "hull_xy": poly.hull,
-        }, 0)
+        out.write(SUPPORT_TOPIC, SupportMessage(
+            left_sole=SoleOnFloor(xyz=soles["left"].position, yaw_rad=float(soles["left"].yaw), corners_xy=poly.left_corners),
+            right_sole=SoleOnFloor(xyz=soles["right"].position, yaw_rad=float(soles["right"].yaw), corners_xy=poly.right_corners),
+            hull_xy=poly.hull,
+        ), 0)
         out.write("/robot/scene", scene_message(urdf, 0), 0)
         out.attach("robot.urdf", urdf.encode(), "application/xml")
         if ctx.conf.keypose.render:

@@ -5,14 +5,14 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
-from swingopt.reports.sections import Section, register
+from swingopt.reports.sections import Section
 from swingopt.reports.sections.generic import esc, html_table
 
 if TYPE_CHECKING:
     from swingopt.pipeline.artefacts import Artefact
 
 
-@register("model")
+
 def render_model(art: Artefact) -> Section:
     """Robot summary, racket mass properties and the joint-limit table."""
     s = art.first("/model/summary")

@@ -1,0 +1,1 @@
+"""Stage ``model``: the robot URDF assembled with its racket, mass properties and limits (``model.mcap``)."""
