@@ -158,13 +158,19 @@ def test_ik_warm_start_converges_in_few_iterations(hit):
 
 
 def test_out_of_reach_target_is_a_status_not_an_exception(hit):
-    km, q, _, idx, solver = hit
+    km, q, chain, idx, solver = hit
     p0, n0 = _sweet_spot(km, q)
     res = solver.solve(q[idx], p0 + np.array([3.0, 0.0, 0.0]), n0)
     assert res.status == "out_of_reach" and not res.ok
+    assert res.iterations == 0  # beyond the stretched chain: no iterations needed
     assert res.position_residual_m > 1.0
-    assert np.all(res.theta >= km.limits.lower[idx - 6]) and np.all(res.theta <= km.limits.upper[idx - 6])
-    assert res.status in HIT_POSE_STATUSES
+    # inside the stretched chain's sphere, but not reachable with the face normal kept: the residual stalls
+    near = solver.solve(q[idx], chain.root_origin + 0.95 * chain.reach_m * np.array([1.0, 0.0, 0.0]), n0)
+    assert near.status == "out_of_reach" and near.iterations > 0
+    assert near.position_residual_m > 0.1
+    for r in (res, near):
+        assert np.all(r.theta >= km.limits.lower[idx - 6]) and np.all(r.theta <= km.limits.upper[idx - 6])
+        assert r.status in HIT_POSE_STATUSES
 
 
 def test_target_needing_a_joint_beyond_its_limits_is_joint_limit(hit):
@@ -210,6 +216,22 @@ def test_active_joint_limit_gives_the_constrained_optimum(hit):
                                   method="SLSQP", options={"ftol": 1e-14, "maxiter": 500})
     assert ref.success
     assert np.abs(capped.theta - ref.x).max() < 1e-5
+
+
+def test_a_warm_start_on_a_limit_is_released_when_the_optimum_leaves_it(hit):
+    """Start exactly on a lower limit that the free optimum moves away from: the limit must let go."""
+    km, q, chain, idx, solver = hit
+    theta_h = q[idx]
+    p0, n0 = _sweet_spot(km, q)
+    target = p0 + np.array([0.0, 0.0, -0.05])
+    free = solver.solve(theta_h, target, n0)
+    j = int(np.argmax(free.delta_theta))
+    assert free.delta_theta[j] > 1e-3
+    lower = km.limits.lower[idx - 6].copy()
+    lower[j] = theta_h[j]  # theta_h sits on this joint's lower limit
+    res = HitPoseSolver(chain, lower, km.limits.upper[idx - 6]).solve(theta_h, target, n0)
+    assert res.ok and res.limited_joints == ()
+    assert np.abs(res.theta - free.theta).max() < 1e-6
 
 
 def test_ik_rejects_bad_arguments(hit):

@@ -23,19 +23,24 @@ null space. Globalisation: a step is taken when it lowers ``||r||^2`` (or lands 
 :data:`NEWTON_REGION` of the target); otherwise the task step is damped
 (Levenberg-Marquardt) without the posture part until it does. Joint limits: a
 primal active set, the ratio test stops a step at the first limit and holds that
-joint there; a held joint is released when its multiplier says the posture cost
-would drop by leaving the limit.
+joint there; a held joint is released as soon as the multiplier of its limit in the
+step's QP (while restoring the task: the least-squares gradient) pulls it inside.
 
 Statuses (:attr:`HitPoseResult.status`):
 
 * ``"ok"``: residuals below tolerance, posture stationary, limits held;
 * ``"joint_limit"``: the target is not reachable within the limits but is reachable
-  when they are ignored (the same solve, limits off, converges);
+  when they are ignored (the same solve, limits off, converges; only tried when a
+  limit was held);
 * ``"out_of_reach"``: the target is farther from the first joint than the stretched
   chain (:attr:`ArmChain.reach_m`; found without iterating), or the residual stalls
-  above tolerance with the limits off too: the target is beyond what the arm (its base
-  fixed) reaches with that normal;
+  above tolerance (the SQP steps stop halving it, then the damped task steps stop
+  lowering it) and, if a limit was held, the solve without limits does not converge
+  either: the arm, its base fixed, does not reach the target with that normal;
 * ``"not_converged"``: ``max_iterations`` ran out while the residual still fell.
+
+A reachable target from a warm start takes 2-4 iterations; a failing one tens of
+iterations (a few ms), since failure is only certain after the residual stalls.
 
 Only ``"ok"`` results should be applied; the others return the last iterate (inside
 the limits) for diagnosis. No status raises.
@@ -69,6 +74,9 @@ _MU_START, _MU_MIN = 1e-6, 1e-12
 _RESTORED = 1e-3
 """The restoration (damped task steps) hands back to SQP steps below this residual [m, rad]."""
 _BACKTRACKS = 8
+_SLOW_STEPS = 5
+"""SQP steps without halving |r|_1 (above :data:`_RESTORED`) before restoring the task; restoration
+steps over which ||r||^2 falls by less than 2 % before the residual counts as stationary."""
 _MIN_CURVATURE = 0.1
 """Smallest eigenvalue allowed for the Lagrangian's Hessian reduced to the task's null space."""
 """Step halvings along one SQP step before the restoration takes over."""
@@ -231,8 +239,6 @@ class HitPoseSolver:
                 iterations += free.iterations
                 if free.converged:
                     status = "joint_limit"
-                elif not free.stalled:
-                    status = "not_converged"
         s = out.state
         theta = s.theta.copy()
         theta.setflags(write=False)
@@ -288,20 +294,23 @@ class HitPoseSolver:
         mu = 0.0  # > 0: Levenberg-Marquardt restoration of the task, without the posture
         nu = None  # task multipliers of the last SQP step
         rho = 0.0  # weight of the task in the l1 merit function
+        best_l1, slow = s.l1, 0  # SQP progress on the task: steps since |r|_1 last halved
+        lm_phi: list[float] = []  # ||r||^2 after each restoration step
         it = 0
         while it < self.max_iterations:
             it += 1
             e = s.theta - ref
             if mu == 0.0:
-                step, nu = self._kkt_step(s, e, held, nu, tangents)
+                while True:  # the step's QP over the joints not held; release limits that pull
+                    step, nu_new, grad = self._kkt_step(s, e, held, nu, tangents)
+                    release = _wrong_limit(held, grad) if limits else -1
+                    if release < 0:
+                        break
+                    held[release] = 0
+                nu = nu_new
                 big = float(np.abs(step).max())
                 if big <= self.step_tolerance_rad and self._meets_task(s):
-                    release = self._release(s, ref, held) if limits else -1
-                    if release < 0:  # task met, posture stationary, every held limit's multiplier >= 0
-                        return _Outcome(s, True, False, it, held)
-                    held[release] = 0
-                    nu = None
-                    continue
+                    return _Outcome(s, True, False, it, held)  # task met, posture stationary, limits hold
                 # l1 merit f + rho |r|_1 and its derivative along the step (J x = -r)
                 rho = max(rho, 1.5 * float(np.abs(nu).max()) + 1e-6)
                 merit = 0.5 * float(e @ e) + rho * s.l1
@@ -327,7 +336,17 @@ class HitPoseSolver:
                     held[block] = 1 if step[block] > 0 else -1
                     nu = None
                 s = accepted
+                if s.l1 < 0.5 * best_l1:
+                    best_l1, slow = s.l1, 0
+                else:
+                    slow += 1
+                    if slow >= _SLOW_STEPS and s.largest > _RESTORED:
+                        # the merit trades task for posture: the target may be out of reach; restore
+                        mu, nu, slow, lm_phi = _MU_START, None, 0, []
             else:
+                release = _wrong_limit(held, s.jacobian.T @ s.residual) if limits else -1
+                if release >= 0:  # the task's least-squares descent leaves this limit
+                    held[release] = 0
                 free = held == 0
                 jf = s.jacobian[:, free]
                 step = np.zeros(n)
@@ -335,15 +354,18 @@ class HitPoseSolver:
                 big = float(np.abs(step).max())
                 alpha, block = self._ratio(s.theta, step, big, lower, upper)
                 trial = self._evaluate(self._move(s.theta, step, alpha, block, lower, upper), point, normal, tangents)
-                if float(trial.residual @ trial.residual) < float(s.residual @ s.residual) or alpha == 0.0:
+                phi_new = float(trial.residual @ trial.residual)
+                if phi_new < float(s.residual @ s.residual) or alpha == 0.0:
                     if block >= 0:
                         held[block] = 1 if step[block] > 0 else -1
                     s = trial
+                    lm_phi.append(phi_new)
                     if s.largest < _RESTORED:
-                        mu = 0.0  # back to SQP steps with the posture
+                        mu, best_l1, slow = 0.0, s.l1, 0  # back to SQP steps with the posture
                     else:
                         mu = max(mu * 0.1, _MU_MIN)
-                        if _least_squares_stationary(s, held, 1e-6):
+                        stalled = len(lm_phi) > _SLOW_STEPS and phi_new > 0.98 * lm_phi[-1 - _SLOW_STEPS]
+                        if stalled or _least_squares_stationary(s, held, 1e-6):
                             return _Outcome(s, False, True, it, held)
                 else:
                     mu *= 10.0
@@ -376,8 +398,10 @@ class HitPoseSolver:
         return new
 
     def _kkt_step(self, s: _Iterate, e: np.ndarray, held: np.ndarray, nu: np.ndarray | None,
-                  tangents: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """SQP step (n,) (zero on held joints) and the new task multipliers (5,).
+                  tangents: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """SQP step (n,) (zero on held joints), the new task multipliers (5,), and the gradient
+        (n,) of the step QP's Lagrangian on the held joints (None when none is held): its sign
+        says whether a held joint's limit still pushes back.
 
         Solves ``[[H, J^T], [J, 0]] [x; nu+] = [-e; -r]`` on the free joints with the
         Lagrangian's Hessian ``H = I + sum nu_k d^2 r_k`` (Newton on the KKT conditions:
@@ -394,8 +418,9 @@ class HitPoseSolver:
         kkt = np.zeros((nf + 5, nf + 5))
         if nu is None:  # first-order multiplier estimate: e_F + J_F^T nu = 0 in the least-squares sense
             nu = -_solve(jf @ jf.T, jf @ ef) if ef.any() else np.zeros(5)
+        curv_full = None
         if nu.any():
-            curv = self._curvature(s, nu, tangents)
+            curv_full = curv = self._curvature(s, nu, tangents)
             if not all_free:
                 curv = curv[np.ix_(free, free)]
             kkt[:nf, :nf] = curv
@@ -417,24 +442,28 @@ class HitPoseSolver:
         kkt[nf:, nf:] = self._kkt_regularisation
         sol = _solve(kkt, np.concatenate((-ef, -s.residual)))
         if all_free:
-            return sol[:n], sol[n:]
+            return sol[:n], sol[n:], None
         step = np.zeros(n)
         step[free] = sol[:nf]
-        return step, sol[nf:]
+        nu_new = sol[nf:]
+        grad = e + s.jacobian.T @ nu_new  # (H x)_i + e_i + J_i^T nu+ on the held joints (x_i = 0)
+        if curv_full is not None:
+            grad = grad + curv_full @ step
+        return step, nu_new, grad
 
-    def _release(self, s: _Iterate, ref: np.ndarray, held: np.ndarray) -> int:
-        """Index of the held joint whose limit multiplier has the wrong sign (most so), or -1."""
-        if not held.any():
-            return -1
-        free = held == 0
-        jf = s.jacobian[:, free]
-        e = s.theta - ref
-        nu = -np.linalg.lstsq(jf.T, e[free], rcond=None)[0]  # task multipliers from the free joints
-        grad = e + s.jacobian.T @ nu  # d(Lagrangian without the limit terms)/dtheta
-        # held at lower: keep while grad >= 0; at upper: keep while grad <= 0
-        wrong = np.where(held < 0, -grad, np.where(held > 0, grad, 0.0))
-        i = int(np.argmax(wrong))
-        return i if wrong[i] > 1e-12 else -1
+
+def _wrong_limit(held: np.ndarray, grad: np.ndarray | None) -> int:
+    """The held joint whose limit multiplier has the wrong sign (most so), or -1.
+
+    ``grad`` is the gradient of the objective being minimised (with the task's multipliers):
+    a joint held at its lower limit stays while ``grad >= 0`` (moving up would not help),
+    one at its upper limit while ``grad <= 0``.
+    """
+    if grad is None or not held.any():
+        return -1
+    wrong = np.where(held < 0, -grad, np.where(held > 0, grad, 0.0))
+    i = int(np.argmax(wrong))
+    return i if wrong[i] > 1e-12 else -1
 
 
 def _least_squares_stationary(s: _Iterate, held: np.ndarray, relative: float = 1e-3) -> bool:
