@@ -151,7 +151,7 @@ def test_ik_warm_start_converges_in_few_iterations(hit):
     prev = q[idx]
     for i in range(1, 6):
         res = solver.solve(prev, p0 + np.array([0.0, 0.0, -0.013 * i]), n0, initial_guess=prev)
-        assert res.ok and res.iterations <= 4, res
+        assert res.ok and res.iterations <= 3, res
         prev = res.theta
     same = solver.solve(prev, p0 + np.array([0.0, 0.0, -0.013 * 5]), n0, initial_guess=prev)
     assert same.ok and same.iterations == 1 and np.abs(same.delta_theta).max() < 1e-6

@@ -117,7 +117,7 @@ class HitPoseResult:
 class _Iterate:
     theta: np.ndarray
     residual: np.ndarray  # (5,) [position (m); t_1 . n, t_2 . n]
-    jacobian: np.ndarray  # (5, n)
+    jacobian: np.ndarray | None  # (5, n); None for the final, polished iterate
     position_error: float
     normal_angle: float
     axes: np.ndarray  # (3, n) world joint axes z_i (the angular rows of the Jacobian)
@@ -144,8 +144,10 @@ class HitPoseSolver:
         upper: (n_joints,) upper limits [rad].
         position_tolerance_m: sweet-spot position tolerance [m].
         normal_tolerance_rad: face-normal angle tolerance [rad].
-        step_tolerance_rad: the posture is stationary when a step's largest joint change
-            is below this [rad].
+        step_tolerance_rad: a Newton step whose largest joint change is below this [rad] is
+            the last one: the solve stops when the task residual after it is within tolerance
+            (near a solution Newton's error after a step of size s is O(s^2), so theta is then
+            within about s^2 of the optimum; tighter only costs an iteration).
         max_iterations: Newton iterations per solve (the joint-limit check after a failed
             solve gets as many again).
         step_limit_rad: largest joint change of one step [rad] (trust region).
@@ -157,8 +159,8 @@ class HitPoseSolver:
     """
 
     def __init__(self, chain: ArmChain, lower: Sequence[float], upper: Sequence[float], *,
-                 position_tolerance_m: float = 1e-7, normal_tolerance_rad: float = 1e-7,
-                 step_tolerance_rad: float = 1e-6, max_iterations: int = 50, step_limit_rad: float = 0.3,
+                 position_tolerance_m: float = 1e-9, normal_tolerance_rad: float = 1e-9,
+                 step_tolerance_rad: float = 1e-4, max_iterations: int = 50, step_limit_rad: float = 0.3,
                  normal_axis: int = 2) -> None:
         n = chain.n_joints
         lo = np.asarray(lower, dtype=np.float64)
@@ -188,6 +190,7 @@ class HitPoseSolver:
         self._pair_min = np.minimum.outer(order, order)
         self._pair_max = np.maximum.outer(order, order)
         self._kkt_regularisation = -1e-14 * np.eye(5)
+        self._eye = [np.eye(k) for k in range(n + 1)]
 
     # ------------------------------------------------------------------ public
     def solve(self, hit_pose, target_position, target_normal, initial_guess=None) -> HitPoseResult:
@@ -218,7 +221,8 @@ class HitPoseSolver:
         normal = normal / norm
         start = ref if initial_guess is None else _vector(initial_guess, n, "initial_guess")
         tangents = _orthonormal_pair(normal)
-        gap = float(np.linalg.norm(point - self.chain.root_origin)) - self.chain.reach_m
+        offset = point - self.chain.root_origin
+        gap = math.sqrt(float(offset @ offset)) - self.chain.reach_m
         if gap > self.position_tolerance_m:  # farther than the stretched chain: no iterations needed
             s = self._evaluate(np.clip(start, self.lower, self.upper), point, normal, tangents)
             theta = s.theta.copy()
@@ -249,15 +253,19 @@ class HitPoseSolver:
                              time.perf_counter() - t0, limited)
 
     # ------------------------------------------------------------------ internals
-    def _evaluate(self, theta: np.ndarray, point: np.ndarray, normal: np.ndarray, tangents: np.ndarray) -> _Iterate:
-        kin = self.chain.forward(theta, with_jacobian=True)
+    def _evaluate(self, theta: np.ndarray, point: np.ndarray, normal: np.ndarray, tangents: np.ndarray,
+                  with_jacobian: bool = True) -> _Iterate:
+        kin = self.chain.forward(theta, with_jacobian=with_jacobian)
         a = kin.rotation[:, self.normal_axis]
-        jw = kin.jacobian[3:]
-        x, y, z = a.tolist()
-        # d(t . n)/dtheta_i = t . (z_i x n) = (t @ [-n]x) z_i
-        minus_skew = np.array([[0.0, z, -y], [-z, 0.0, x], [y, -x, 0.0]])
         r = np.concatenate((kin.position - point, tangents @ a))
-        jac = np.concatenate((kin.jacobian[:3], (tangents @ minus_skew) @ jw))
+        if with_jacobian:
+            jw = kin.jacobian[3:]
+            x, y, z = a.tolist()
+            # d(t . n)/dtheta_i = t . (z_i x n) = (t @ [-n]x) z_i
+            minus_skew = np.array([[0.0, z, -y], [-z, 0.0, x], [y, -x, 0.0]])
+            jac = np.concatenate((kin.jacobian[:3], (tangents @ minus_skew) @ jw))
+        else:
+            jw = jac = minus_skew = None
         r0, r1, r2, r3, r4 = values = r.tolist()
         angle = math.atan2(math.hypot(r3, r4), float(a @ normal))
         magnitudes = [abs(v) for v in values]
@@ -309,8 +317,14 @@ class HitPoseSolver:
                     held[release] = 0
                 nu = nu_new
                 big = float(np.abs(step).max())
-                if big <= self.step_tolerance_rad and self._meets_task(s):
-                    return _Outcome(s, True, False, it, held)  # task met, posture stationary, limits hold
+                if big <= self.step_tolerance_rad:  # posture stationary, limits hold: polish and stop
+                    polished = s.theta + step
+                    if bool(((polished >= lower) & (polished <= upper)).all()):
+                        final = self._evaluate(polished, point, normal, tangents, with_jacobian=False)
+                        if self._meets_task(final):  # the last Newton step, checked without its Jacobian
+                            return _Outcome(final, True, False, it, held)
+                    if self._meets_task(s):
+                        return _Outcome(s, True, False, it, held)
                 # l1 merit f + rho |r|_1 and its derivative along the step (J x = -r)
                 rho = max(rho, 1.5 * float(np.abs(nu).max()) + 1e-6)
                 merit = 0.5 * float(e @ e) + rho * s.l1
@@ -426,7 +440,7 @@ class HitPoseSolver:
             kkt[:nf, :nf] = curv
             c = curv.ravel()
             hess = kkt[:nf, :nf]
-            hess += np.eye(nf)
+            hess += self._eye[nf]
             # ||C||_F < 0.99 makes I + C positive definite; otherwise ask Cholesky, and failing that
             # make the Hessian reduced to the task's null space positive definite (shift by its
             # smallest eigenvalue): SQP needs only that part
@@ -436,7 +450,7 @@ class HitPoseSolver:
                 if smallest < _MIN_CURVATURE:
                     hess += (_MIN_CURVATURE - smallest) * np.eye(nf)
         else:
-            kkt[:nf, :nf] = np.eye(nf)
+            kkt[:nf, :nf] = self._eye[nf]
         kkt[:nf, nf:] = jf.T
         kkt[nf:, :nf] = jf
         kkt[nf:, nf:] = self._kkt_regularisation
