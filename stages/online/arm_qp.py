@@ -96,7 +96,9 @@ class ArmQPResult:
         bound_violation: largest violation of Eq. 19 on the true limits [rad/s] (0 if none).
         acceleration_jump: (n_joints,) Delta theta''_j(t_c) [rad/s^2], the step in the
             reference acceleration at t_c that the modification introduces.
-        failed_joints: positions (in the arm's joint order) of the joints whose QP failed.
+        failed_joints: positions (in the arm's joint order) of the joints whose QP failed (block
+            batching finds them by solving each joint alone after the block QP failed: about
+            n_joints more solves, on the failure path only).
     """
 
     status: str
@@ -405,7 +407,8 @@ class ArmTrajectoryQP:
             sh = self._basis.interval(th, "hit_time")
             current_times = [min(s * self.spline.spacing, th) for s in range(sh + 1)]
             current_times = [t for t in current_times if t < th]
-        cols = [self.n_joints] if self.batching == "block" else [1]
+        # block mode also prepares the one-joint problems that name the failing joints of an infeasible update
+        cols = [self.n_joints, 1] if self.batching == "block" else [1]
         seen = set()
         for tc in current_times:
             st = self._structure(*self._intervals(tc, th))
