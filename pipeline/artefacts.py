@@ -199,16 +199,19 @@ class ArtefactWriter:
         w = self._live()
         if isinstance(schema_name, type):
             self._types[topic] = schema_name
-            schema_name, json_schema = messages.schema_name(schema_name), messages.json_schema(schema_name)
+            json_schema = messages.json_schema(schema_name)
+            name = messages.schema_name(schema_name)
+        else:
+            name = schema_name
         if json_schema is None:
             raise ValueError(f"add_channel: {topic!r} needs a JSON schema or a message class")
-        if not topic or not schema_name:
+        if not topic or not name:
             raise ValueError("add_channel: topic and schema_name must be non-empty")
         if topic in self._channels:
             raise ValueError(f"add_channel: topic {topic!r} is already registered")
         schema_data = json.dumps(json_schema).encode()
-        schema_id = w.register_schema(name=schema_name, encoding=SCHEMA_ENCODING, data=schema_data)
-        self._hash("channel", topic, schema_name, schema_data)
+        schema_id = w.register_schema(name=name, encoding=SCHEMA_ENCODING, data=schema_data)
+        self._hash("channel", topic, name, schema_data)
         self._channels[topic] = w.register_channel(
             topic=topic, message_encoding=MESSAGE_ENCODING, schema_id=schema_id
         )
@@ -429,21 +432,11 @@ def _check_crcs_present(path: Path, scan: Scan) -> None:
         raise ArtefactError(path, "summary section missing")
 
 
-def _check_stage(path: Path, prov: Provenance, expected_stage: str | None) -> None:
-    if expected_stage is not None and prov.stage != expected_stage:
-        raise ArtefactError(path, f"written by stage '{prov.stage}', expected '{expected_stage}'")
+_Collected = tuple[dict[str, ChannelInfo], dict[str, list[tuple[int, dict]]], dict[str, bytes], dict[str, dict[str, str]],
+                   Statistics | None]
 
 
-def _check_crcs_present(path: Path, scan: Scan) -> None:
-    if scan.missing_crcs:
-        raise ArtefactError(
-            path, f"CRC missing in {', '.join(scan.missing_crcs)} (swingopt writes every CRC; file was altered)"
-        )
-    if not scan.has_summary:
-        raise ArtefactError(path, "summary section missing")
-
-
-def _collect(path: Path, records: list[Any]) -> tuple[dict[str, ChannelInfo], dict[str, list[tuple[int, dict]]], dict[str, bytes], dict[str, dict[str, str]], Statistics | None]:
+def _collect(path: Path, records: list[Any]) -> _Collected:
     """Decode the records: channels (checked to be JSON channels), messages by topic, attachments, metadata, statistics."""
     schemas: dict[int, Schema] = {}
     channels: dict[int, Channel] = {}

@@ -36,9 +36,8 @@ def atomic_open(path: str | Path, mode: str = "wb") -> Iterator[IO]:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = tmp_path_for(path)
-    kwargs = {"encoding": "utf-8"} if mode == "w" else {}
     try:
-        with open(tmp, mode, **kwargs) as f:
+        with open(tmp, mode, encoding="utf-8" if mode == "w" else None) as f:
             yield f
             f.flush()
             os.fsync(f.fileno())

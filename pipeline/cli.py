@@ -18,6 +18,7 @@ job writes its ``error.txt`` and the other jobs go on; the command then exits 2.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import sys
 import traceback
@@ -26,9 +27,12 @@ from typing import Any
 
 import hydra
 from hydra.core.hydra_config import HydraConfig
+from hydra.errors import HydraException
 from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
+from omegaconf.errors import OmegaConfBaseException
 
+from swingopt.pipeline import interrupt
 from swingopt.pipeline.config import register_configs, validate
 from swingopt.pipeline.errors import EXIT_CODE, SwingoptError
 from swingopt.pipeline.registry import Registry, load_registry
@@ -74,10 +78,8 @@ def run(cfg: DictConfig, run_dir: Path, registry: Registry | None = None) -> dic
 
 
 def _fail(run_dir: Path, text: str, line: str, multirun: bool, code: int) -> dict[str, Any]:
-    try:
+    with contextlib.suppress(OSError):  # an unwritable run dir is itself the error being reported
         (run_dir / ERROR_FILE).write_text(text)
-    except OSError:
-        pass
     log.error(line)
     if multirun:
         return {"run_dir": str(run_dir), "error": line, "exit_code": code}
@@ -93,7 +95,8 @@ def _app(cfg: DictConfig) -> dict[str, Any]:
     if (run_dir / ERROR_FILE).is_file():
         (run_dir / ERROR_FILE).unlink()  # a stale error of an earlier run in this dir
     try:
-        summary = run(cfg, run_dir)
+        with interrupt.watch():
+            summary = run(cfg, run_dir)
     except SwingoptError as exc:
         return _fail(run_dir, f"{type(exc).__name__}: {exc}\n\n{traceback.format_exc()}", f"error: {exc}", multirun, EXIT_CODE)
     except KeyboardInterrupt:
@@ -111,15 +114,32 @@ def _app(cfg: DictConfig) -> dict[str, Any]:
     return summary
 
 
+def _check_given_run_dir(argv: list[str]) -> None:
+    """A ``hydra.run.dir=...`` given on the command line is made and checked before Hydra writes ``.hydra/`` into it."""
+    if "-m" in argv or "--multirun" in argv:
+        return
+    for arg in argv:
+        if arg.startswith("hydra.run.dir=") and "${" not in arg:
+            prepare_run_dir(Path(arg.split("=", 1)[1]))
+
+
 def main() -> None:
     """Console-script entry point: Hydra's own errors (bad override, unknown group option) exit 2 too."""
     register_configs()
     try:
+        _check_given_run_dir(sys.argv[1:])
         _app()
+    except SwingoptError as exc:
+        print(f"swingopt: error: {exc}", file=sys.stderr)
+        raise SystemExit(EXIT_CODE) from None
     except SystemExit as exc:
         if exc.code == 1:  # Hydra reports composition / override errors with status 1
             raise SystemExit(EXIT_CODE) from None
         raise
+    except (HydraException, OmegaConfBaseException) as exc:  # raised as such under HYDRA_FULL_ERROR=1
+        traceback.print_exc()
+        print(f"swingopt: error: {str(exc).strip().splitlines()[0]}", file=sys.stderr)
+        raise SystemExit(EXIT_CODE) from None
     except KeyboardInterrupt:
         print("swingopt: interrupted", file=sys.stderr)
         raise SystemExit(EXIT_INTERRUPTED) from None

@@ -36,8 +36,9 @@ def _inputs_schema(registry: Registry) -> type:
         """Stage -> path of the artefacts that are set."""
         return {k: v for k, v in vars(self).items() if v}
 
-    cls = make_dataclass("InputsConf", [(name, Optional[str], field(default=None)) for name in registry.order()],
-                         namespace={"given": given, "__doc__": "Existing artefacts used instead of running their stage (inputs.<stage>=/path/<stage>.mcap)."})
+    doc = "Existing artefacts used instead of running their stage (inputs.<stage>=/path/<stage>.mcap)."
+    cls = make_dataclass("InputsConf", [(name, Optional[str], field(default=None)) for name in registry.order()],  # noqa: UP045
+                         namespace={"given": given, "__doc__": doc})
     cls.__module__ = __name__
     return cls
 
@@ -78,7 +79,7 @@ def __getattr__(name: str) -> Any:  # PEP 562: picklable references to the gener
     if name == "SwingoptConf":
         return root_schema()
     if name == "InputsConf":
-        return root_schema().inputs_schema
+        return root_schema().inputs_schema  # type: ignore[attr-defined]
     raise AttributeError(name)
 
 

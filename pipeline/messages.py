@@ -66,7 +66,7 @@ def _is_optional(hint: Any) -> tuple[bool, Any]:
     if origin in (typing.Union, types.UnionType):
         args = [a for a in typing.get_args(hint) if a is not type(None)]
         if len(args) != len(typing.get_args(hint)):
-            return True, args[0] if len(args) == 1 else typing.Union[tuple(args)]
+            return True, args[0] if len(args) == 1 else typing.Union[tuple(args)]  # noqa: UP007 - built at run time
     return False, hint
 
 
@@ -175,7 +175,7 @@ def from_json(cls: type[T], data: Any, where: str = "") -> T:
     if not isinstance(data, dict):
         raise MessageDecodeError(f"{where}: expected an object, got {type(data).__name__}")
     hints = typing.get_type_hints(cls)
-    names = [f.name for f in dataclasses.fields(cls)]
+    names = [f.name for f in dataclasses.fields(cls)]  # type: ignore[arg-type]
     extra = sorted(set(data) - set(names))
     missing = [n for n in names if n not in data]
     if extra or missing:

@@ -78,7 +78,7 @@ class RunDirLock:
         self._file: IO[str] | None = None
 
     def __enter__(self) -> RunDirLock:
-        f = open(self.path, "a+", encoding="utf-8")  # noqa: SIM115 - held open while locked
+        f = open(self.path, "a+", encoding="utf-8")
         try:
             fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError as e:

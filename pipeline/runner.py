@@ -28,7 +28,7 @@ from typing import Any
 
 import yaml
 
-from swingopt.pipeline import __version__
+from swingopt.pipeline import __version__, interrupt
 from swingopt.pipeline.artefacts import ArtefactWriter, Provenance, read_artefact, read_provenance
 from swingopt.pipeline.errors import ArtefactError, StageError
 from swingopt.pipeline.registry import Registry
@@ -130,16 +130,22 @@ def check_given_input(stage: type[Stage], prov: Provenance, conf_dict: dict[str,
         ArtefactError: naming the keys that differ (at most 8), their values in the file and in this run.
     """
     made = prov.config()
-    diff = [k for group in stage.config_keys for k in differing_keys(made.get(group, "<absent>"), conf_dict.get(group), f"{group}.")]
+    diff = [k for group in stage.config_keys for k in differing_keys(made.get(group, "<absent>"), _section(conf_dict, group), f"{group}.")]
     if diff:
-        shown = ", ".join(f"{k} (file {_lookup(made, k)!r}, run {_lookup(conf_dict, k)!r})" for k in diff[:8])
+        shown = ", ".join(f"{k} (file {_lookup(made, k, stage.config_keys)!r}, run {_lookup(conf_dict, k)!r})" for k in diff[:8])
         more = f" and {len(diff) - 8} more" if len(diff) > 8 else ""
         raise ArtefactError(path, f"made under another config than this run's for stage '{stage.name}': {shown}{more}; "
                                   "run with the same values, or let the stage recompute (drop inputs."
                                   f"{stage.name})")
 
 
-def _lookup(tree: Any, key: str) -> Any:
+def _lookup(tree: Any, key: str, flat: tuple[str, ...] = ()) -> Any:
+    """The value at dotted ``key``; ``flat`` lists keys stored whole (provenance records ``{"groups.b": ...}``)."""
+    for head in flat:
+        if key == head or key.startswith(head + "."):
+            tree, key = tree.get(head, "<absent>"), key[len(head) + 1:]
+            if not key:
+                return tree
     for part in key.split("."):
         if not isinstance(tree, dict) or part not in tree:
             return "<absent>"
@@ -201,6 +207,7 @@ def run_stages(conf: Any, conf_dict: dict[str, Any], run_dir: Path, registry: Re
         t0 = time.perf_counter()
         with ArtefactWriter(path, name) as out:
             stage.run(StageContext(conf, run_dir, inputs, log), out)
+            interrupt.check()  # a solver may have swallowed Ctrl-C: nothing is written then
             wall = time.perf_counter() - t0
             out.set_provenance(Provenance(
                 stage=name, fingerprint=fp, config_yaml=_config_yaml(conf_dict, stage.config_keys), inputs=digests,

@@ -258,7 +258,7 @@ def _element_schema(cls: type, name: str) -> type | None:
     """For a ``dict[str, Dataclass]`` field, the element dataclass (None otherwise)."""
     hint = _hints(cls).get(name)
     args = typing.get_args(hint)
-    if typing.get_origin(hint) in (dict, Mapping) and len(args) == 2 and dataclasses.is_dataclass(args[1]):
+    if typing.get_origin(hint) in (dict, Mapping) and len(args) == 2 and isinstance(args[1], type) and dataclasses.is_dataclass(args[1]):
         return args[1]
     return None
 
@@ -271,7 +271,7 @@ def unknown_keys(cfg: DictConfig, schema: type, prefix: str = "") -> list[tuple[
     """
     out: list[tuple[str, list[str]]] = []
     fields = {f.name: f for f in dataclasses.fields(schema)}
-    for key in cfg.keys():
+    for key in cfg:
         name = str(key)
         if not prefix and name == "hydra":
             continue
@@ -286,8 +286,8 @@ def unknown_keys(cfg: DictConfig, schema: type, prefix: str = "") -> list[tuple[
         elif f.metadata.get("mapping") and isinstance(node, DictConfig):
             element = _element_schema(schema, name)
             if element is not None:
-                for k in node.keys():
-                    sub = node._get_node(str(k))
+                for k in map(str, node):
+                    sub = node._get_node(k)
                     if isinstance(sub, DictConfig):
                         out += unknown_keys(sub, element, f"{prefix}{name}.{k}.")
     return out

@@ -202,11 +202,13 @@ def build_report(run_dir: Path, out: Path | None = None, include: Sequence[Path]
             missing, truncated, corrupt or foreign (nothing is written then).
     """
     run_dir = Path(run_dir)
+    dest = Path(out) if out is not None else run_dir / REPORT_NAME
+    if dest.is_dir():
+        raise ArtefactError(dest, "is a folder: the report needs a file path (e.g. --out report.html)")
     own = load_artefacts(run_dir)
     extra = load_included(include, own)
     artefacts = sorted(own + extra, key=stage_sort_key)  # stable: the run folder's first on ties
     sections = render_sections(artefacts, extra)
     text = render_html(run_dir.resolve(), sections, included=[a.path for a in extra])
-    dest = Path(out) if out is not None else run_dir / REPORT_NAME
     atomic_write_text(dest, text)
     return dest

@@ -57,6 +57,87 @@ class LinkInertia:
     inertia: np.ndarray
 
 
+def _attr(elem: ET.Element, name: str, source: str, what: str) -> str:
+    value = elem.get(name)
+    if value is None:
+        raise RobotModelError(source, f"{what} has no {name!r} attribute", f"<{elem.tag} {name}=...>")
+    return value
+
+
+def _number(text: str, source: str, what: str, positive: bool = False) -> float:
+    try:
+        x = float(text)
+    except ValueError:
+        raise RobotModelError(source, f"{what} = {text!r} is not a number") from None
+    if not np.isfinite(x) or (positive and x <= 0):
+        raise RobotModelError(source, f"{what} = {text!r}", "a finite number > 0" if positive else "a finite number")
+    return x
+
+
+def _joint_table(root: ET.Element, source: str) -> tuple[dict[str, tuple[str, str, str]], dict[str, tuple[float, ...]], dict[str, list[float]]]:
+    """Child link -> (joint, parent link, type); joint -> (lower, upper, velocity, effort); joint -> axis.
+
+    Raises:
+        RobotModelError: a joint misses its name, parent, child or limit, or a limit is not finite,
+            a velocity or effort limit is not > 0, lower >= upper, or a joint is prismatic.
+    """
+    parent_of, limits, axes = {}, {}, {}
+    for j in root.findall("joint"):
+        name = _attr(j, "name", source, "a <joint>")
+        parts = {}
+        for tag in ("parent", "child"):
+            e = j.find(tag)
+            if e is None:
+                raise RobotModelError(source, f"joint {name!r} has no <{tag}>")
+            parts[tag] = _attr(e, "link", source, f"joint {name!r}'s <{tag}>")
+        parent_of[parts["child"]] = (name, parts["parent"], j.get("type"))
+        if j.get("type") == "prismatic":
+            raise RobotModelError(source, f"joint {name!r} is prismatic", "revolute joints only")
+        if j.get("type") not in ("revolute", "continuous"):
+            continue
+        lim = j.find("limit")
+        if lim is None:
+            raise RobotModelError(source, f"joint {name!r} has no <limit>")
+        lo, hi = (_number(_attr(lim, k, source, f"joint {name!r}'s <limit>"), source, f"joint {name!r} limit {k}") for k in ("lower", "upper"))
+        vel, eff = (_number(_attr(lim, k, source, f"joint {name!r}'s <limit>"), source, f"joint {name!r} limit {k}", positive=True)
+                    for k in ("velocity", "effort"))
+        if not lo < hi:
+            raise RobotModelError(source, f"joint {name!r} limit lower = {lo} >= upper = {hi}", "lower < upper")
+        limits[name] = (lo, hi, vel, eff)
+        ax = j.find("axis")
+        axes[name] = [_number(x, source, f"joint {name!r} axis") for x in (ax.get("xyz", "1 0 0") if ax is not None else "1 0 0").split()]
+    return parent_of, limits, axes
+
+
+def _inertias(root: ET.Element, source: str) -> dict[str, LinkInertia]:
+    """Link -> mass, COM and inertia (link frame) of every link with an <inertial>.
+
+    Raises:
+        RobotModelError: an <inertial> misses its <mass> value or holds a non-finite number.
+    """
+    out = {}
+    for e in root.findall("link"):
+        inert = e.find("inertial")
+        if inert is None:
+            continue
+        link = e.get("name")
+        mass = inert.find("mass")
+        if mass is None:
+            raise RobotModelError(source, f"link {link!r}'s <inertial> has no <mass>")
+        m = _number(_attr(mass, "value", source, f"link {link!r}'s <mass>"), source, f"link {link!r} mass")
+        o = inert.find("origin")
+        com = np.array([_number(x, source, f"link {link!r} inertial origin") for x in (o.get("xyz", "0 0 0") if o is not None else "0 0 0").split()])
+        rpy = [_number(x, source, f"link {link!r} inertial rpy") for x in (o.get("rpy", "0 0 0") if o is not None else "0 0 0").split()]
+        i = inert.find("inertia")
+        if i is None:
+            raise RobotModelError(source, f"link {link!r}'s <inertial> has no <inertia>")
+        g = {k: _number(i.get(k, "0"), source, f"link {link!r} inertia {k}") for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
+        tensor = np.array([[g["ixx"], g["ixy"], g["ixz"]], [g["ixy"], g["iyy"], g["iyz"]], [g["ixz"], g["iyz"], g["izz"]]])
+        r = rpy_to_matrix(torch.tensor(rpy, dtype=DTYPE)).numpy()
+        out[link] = LinkInertia(m, com, r @ tensor @ r.T)
+    return out
+
+
 class RobotModel:
     """Kinematics of one URDF with a floating root.
 
@@ -71,27 +152,19 @@ class RobotModel:
         except ET.ParseError as exc:
             raise RobotModelError(source, f"malformed URDF XML: {exc}") from None
         self.source = source
-        self.chain = pk.build_chain_from_urdf(urdf_text).to(dtype=DTYPE)
+        parent_of, limits, axes = _joint_table(root, source)  # checked before pytorch-kinematics parses the file
+        try:
+            self.chain = pk.build_chain_from_urdf(urdf_text).to(dtype=DTYPE)
+        except Exception as exc:  # its parser raises bare KeyError / AttributeError / ValueError on odd files
+            raise RobotModelError(source, f"URDF not understood by pytorch-kinematics ({type(exc).__name__}: {exc})") from None
         self.joint_names: list[str] = list(self.chain.get_joint_parameter_names())
         self.dof_names: list[str] = list(ROOT_DOF_NAMES) + self.joint_names
         self.n_joints = len(self.joint_names)
         self.n_dof = 6 + self.n_joints
 
-        parent_of: dict[str, tuple[str, str, str]] = {}  # child link -> (joint, parent link, type)
-        limits = {}
-        axes = {}
-        for j in root.findall("joint"):
-            child, parent = j.find("child").get("link"), j.find("parent").get("link")
-            parent_of[child] = (j.get("name"), parent, j.get("type"))
-            if j.get("type") in ("revolute", "continuous", "prismatic"):
-                lim = j.find("limit")
-                if lim is None:
-                    raise RobotModelError(source, f"joint {j.get('name')!r} has no <limit>")
-                limits[j.get("name")] = tuple(float(lim.get(k, "nan")) for k in ("lower", "upper", "velocity", "effort"))
-                ax = j.find("axis")
-                axes[j.get("name")] = [float(x) for x in (ax.get("xyz") if ax is not None else "1 0 0").split()]
-                if j.get("type") == "prismatic":
-                    raise RobotModelError(source, f"joint {j.get('name')!r} is prismatic", "revolute joints only")
+        missing = [n for n in self.joint_names if n not in limits]
+        if missing:
+            raise RobotModelError(source, f"joint {missing[0]!r} is not a revolute joint with a <limit>")
         lim = np.array([limits[n] for n in self.joint_names])
         self.limits = JointLimits(lim[:, 0], lim[:, 1], lim[:, 2], lim[:, 3])
         self.link_names: list[str] = [e.get("name") for e in root.findall("link")]
@@ -99,20 +172,7 @@ class RobotModel:
         if len(roots) != 1:
             raise RobotModelError(source, f"expected one root link, found {roots}")
         self.root_link = roots[0]
-        self.inertias: dict[str, LinkInertia] = {}
-        for e in root.findall("link"):
-            inert = e.find("inertial")
-            if inert is None:
-                continue
-            m = float(inert.find("mass").get("value"))
-            o = inert.find("origin")
-            com = np.array([float(x) for x in (o.get("xyz", "0 0 0") if o is not None else "0 0 0").split()])
-            rpy = [float(x) for x in (o.get("rpy", "0 0 0") if o is not None else "0 0 0").split()]
-            i = inert.find("inertia")
-            g = {k: float(i.get(k, 0.0)) for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
-            tensor = np.array([[g["ixx"], g["ixy"], g["ixz"]], [g["ixy"], g["iyy"], g["iyz"]], [g["ixz"], g["iyz"], g["izz"]]])
-            r = rpy_to_matrix(torch.tensor(rpy, dtype=DTYPE)).numpy()
-            self.inertias[e.get("name")] = LinkInertia(m, com, r @ tensor @ r.T)
+        self.inertias: dict[str, LinkInertia] = _inertias(root, source)
         self.total_mass = float(sum(li.mass for li in self.inertias.values()))
 
         index = {n: i for i, n in enumerate(self.joint_names)}

@@ -200,7 +200,7 @@ class KeyposeStage(Stage):
         key_pose_table(conf.keypose, build_swing_model(conf.robot))
 
     def run(self, ctx: StageContext, out: ArtefactWriter) -> None:
-        urdf = ctx.artefact("model").attachments["robot.urdf"].decode()
+        urdf = ctx.artefact("model").attachment("robot.urdf").decode()
         sm = build_swing_model(ctx.conf.robot, urdf=urdf)
         km = sm.kinematics
         table, soles, solved = solve_key_poses(ctx.conf.keypose, sm, ctx.log)
