@@ -7,11 +7,14 @@ its difference matrix), not on the QP's own rows; optimality against the closed-
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import torch
-from configs import conf
+import yaml
 
+import swingopt.conf
 from swingopt.robots.bspline import UniformBSpline
 from swingopt.stages.online.arm_qp import QP_BACKENDS, QP_BATCHING, ArmTrajectoryQP, OnlineArmModifier, _LocalBasis
 
@@ -19,6 +22,11 @@ HIT_TIME = 1.596
 VARIANTS = [(b, m) for b in QP_BACKENDS for m in QP_BATCHING]
 ARM = [f"RARM_JOINT{i}" for i in range(8)]
 T = torch.float64
+
+
+def _table1_deg() -> dict[str, list[float]]:
+    """Table I key poses [deg] (initial, hitting, final) from the packaged keypose config."""
+    return yaml.safe_load((Path(swingopt.conf.__file__).parent / "keypose" / "table1.yaml").read_text())["angles_deg"]
 
 
 def _minimum_jerk(spline: UniformBSpline, key: np.ndarray, hit_time: float) -> np.ndarray:
@@ -38,7 +46,7 @@ def _minimum_jerk(spline: UniformBSpline, key: np.ndarray, hit_time: float) -> n
 def swing():
     """The arm part of the minimum-jerk swing through Table I, and velocity limits that bind."""
     spline = UniformBSpline(14, 5, 2.6)
-    angles = conf().keypose.angles_deg
+    angles = _table1_deg()
     key = np.radians(np.array([angles[j] for j in ARM]).T)
     ctrl = _minimum_jerk(spline, key, HIT_TIME)
     q = spline.difference_matrix(1).numpy() @ ctrl
@@ -236,6 +244,27 @@ def test_cumulative_updates_track_the_latest_hitting_pose(swing):
             assert np.abs(_eval(spline, mod.ctrl, tc, order) - _eval(spline, before, tc, order)).max() < 1e-9
         assert np.abs(mod.arm_pose(tc, 1) - _eval(spline, mod.ctrl, tc, 1)).max() < 1e-12
     assert mod.updates_applied == 20
+
+
+@pytest.mark.parametrize("backend,batching", VARIANTS)
+def test_disjoint_active_sets(backend, batching):
+    """With more control points t_c's and t_h's active points need not touch (a gap between them)."""
+    spline = UniformBSpline(24, 5, 2.6)
+    t = np.linspace(0.0, 1.0, 24)[:, None]
+    ctrl = np.hstack([np.sin(3 * t + k) for k in range(8)])
+    q = spline.difference_matrix(1).numpy() @ ctrl
+    vmax = 1.05 * np.abs(q).max(axis=0)
+    tc, th = 0.1, 2.0
+    delta = _delta_theta(9, 0.02)
+    res = ArmTrajectoryQP(spline, vmax, backend=backend, batching=batching).solve(ctrl, tc, th, delta)
+    assert res.ok
+    assert list(res.active_indices) == list(spline.active(tc)) + list(spline.active(th))
+    assert res.active_indices[6] - res.active_indices[5] > 1  # the gap
+    new = ctrl + res.delta_ctrl
+    for order in (0, 1):
+        assert np.abs(_eval(spline, new, tc, order) - _eval(spline, ctrl, tc, order)).max() < 1e-9
+    assert np.abs(_eval(spline, new, th, 0) - _eval(spline, ctrl, th, 0) - delta).max() < 1e-9
+    assert np.all(np.abs(spline.difference_matrix(1).numpy() @ new) <= vmax + 1e-9)
 
 
 def test_bad_arguments_raise_value_error(swing):
