@@ -7,16 +7,24 @@ and its own Jacobian), central finite differences, the general QP-based IK
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import scipy.optimize
-from configs import conf
+import yaml
 
+import swingopt.conf
 from swingopt.pipeline.errors import RobotModelError
 from swingopt.robots.assembly import SWEET_SPOT_FRAME
 from swingopt.robots.racket_ik import solve_racket_ik
 from swingopt.stages.online.arm_chain import ArmChain
 from swingopt.stages.online.hit_pose import HIT_POSE_STATUSES, HitPoseSolver
+
+
+def _table1_deg() -> dict[str, list[float]]:
+    """Table I key poses [deg] (initial, hitting, final) from the packaged keypose config."""
+    return yaml.safe_load((Path(swingopt.conf.__file__).parent / "keypose" / "table1.yaml").read_text())["angles_deg"]
 
 
 @pytest.fixture(scope="module")
@@ -25,7 +33,7 @@ def hit(swing_model):
     km = swing_model.kinematics
     q = np.zeros(km.n_dof)
     q[:3] = swing_model.desc.root_initial_xyz
-    for name, angles in conf().keypose.angles_deg.items():
+    for name, angles in _table1_deg().items():
         q[km.index(name)] = np.radians(angles[1])
     arm = swing_model.desc.racket_arm
     chain = ArmChain.from_model(km, q, arm, SWEET_SPOT_FRAME)
@@ -78,6 +86,23 @@ def test_chain_fk_matches_robot_model_over_random_configurations(hit):
         worst_j = max(worst_j, float(np.abs(kin.jacobian - jac).max()))
     assert worst_p < 1e-9 and worst_r < 1e-9
     assert worst_j < 1e-9
+
+
+def test_rebased_chain_matches_a_chain_built_at_the_new_base(hit):
+    km, q, chain, idx, _ = hit
+    moved = q.copy()
+    moved[:6] += [0.03, -0.02, 0.01, 0.05, -0.04, 0.2]
+    moved[6:9] += [0.05, -0.03, 0.1]  # torso joints: CHEST_JOINT0..2
+    base = km.frame_pose(moved, chain.base_frame)[0].numpy()
+    rebuilt = ArmChain.from_model(km, moved, chain.joint_names, chain.end_frame)
+    rebased = chain.rebased(base)
+    theta = q[idx] + 0.1
+    a, b = rebased.forward(theta, with_jacobian=True), rebuilt.forward(theta, with_jacobian=True)
+    assert np.abs(a.position - b.position).max() < 1e-12 and np.abs(a.rotation - b.rotation).max() < 1e-12
+    assert np.abs(a.jacobian - b.jacobian).max() < 1e-12
+    assert np.abs(chain.forward(theta).position - a.position).max() > 1e-2  # it did move
+    with pytest.raises(ValueError, match="rotation"):
+        chain.rebased(np.diag([1.0, 1.0, -1.0, 1.0]))
 
 
 def test_chain_jacobian_matches_central_differences(hit):

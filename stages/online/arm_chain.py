@@ -8,10 +8,11 @@ it is computed once from :meth:`RobotModel.link_poses` at a full configuration (
 planned hitting pose theta_h), and the arm is a serial chain from there.
 
 Geometry comes from the robot model's own pytorch-kinematics chain, so this chain
-reproduces :class:`~swingopt.robots.model.RobotModel` to rounding (about 1e-15 m).
-pytorch-kinematics parses URDF origins in float32; a float64 parse of the same URDF
-differs from both by a few 1e-8 m at the sweet spot (the float32 pi and pi/2 of the
-hand and grip rotations), which is below anything the swing can resolve.
+reproduces :class:`~swingopt.robots.model.RobotModel` to rounding (about 1e-15 m), so
+targets planned with the model are met exactly. pytorch-kinematics parses URDF origins
+in float32; a float64 forward kinematics of the same URDF differs from both by up to
+about 1e-8 m at the sweet spot (1.3e-8 m measured over random JAXON configurations; the
+float32 pi and pi/2 of the hand and grip rotations), far below what the swing resolves.
 
 Conventions (as in :mod:`swingopt.robots.model`): joint angles theta [rad] in the
 order given; poses in the world frame [m]; the geometric Jacobian maps dtheta/dt to
@@ -207,6 +208,37 @@ class ArmChain:
         rot[0] = base[:3, :3] @ rot[0]
         return cls(joints, base_frame, end_frame, _readonly(base), _readonly(rot), _readonly(pos),
                    _readonly(np.stack(axes)), _readonly(acc_r), _readonly(acc_p))
+
+    def rebased(self, base_pose) -> ArmChain:
+        """The same chain with another world pose of :attr:`base_frame` (no model, ~0.15 ms here).
+
+        For a base that moves while the swing runs (the root or torso corrected by a
+        stabiliser): ``base_pose`` is e.g. ``RobotModel.link_poses(q, [chain.base_frame])``.
+
+        Args:
+            base_pose: (4, 4) homogeneous world pose of the base link [m].
+
+        Returns:
+            A new chain; this one is unchanged.
+
+        Raises:
+            ValueError: if ``base_pose`` is not a finite (4, 4) rigid transform.
+        """
+        new = np.array(base_pose, dtype=np.float64)
+        if new.shape != (4, 4) or not np.all(np.isfinite(new)):
+            raise ValueError(f"base_pose must be a finite (4, 4) transform, got shape {new.shape}")
+        r_new = new[:3, :3]
+        if np.abs(r_new.T @ r_new - np.eye(3)).max() > 1e-9 or np.linalg.det(r_new) < 0:
+            raise ValueError("base_pose's rotation block must be a rotation matrix")
+        old = self.base_pose
+        rot = np.array(self.offset_rotations)
+        pos = np.array(self.offset_positions)
+        local_r = old[:3, :3].T @ rot[0]  # the first offset in the base frame
+        local_p = old[:3, :3].T @ (pos[0] - old[:3, 3])
+        rot[0] = r_new @ local_r
+        pos[0] = r_new @ local_p + new[:3, 3]
+        return ArmChain(self.joint_names, self.base_frame, self.end_frame, _readonly(new), _readonly(rot),
+                        _readonly(pos), self.axes, self.tip_rotation, self.tip_position)
 
     # ------------------------------------------------------------------ kinematics
     def _check_theta(self, theta) -> np.ndarray:

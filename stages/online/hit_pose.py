@@ -16,15 +16,18 @@ so the solution is the same KKT point as
 :func:`swingopt.robots.racket_ik.solve_racket_ik` (``arm_only=True``) reaches with its
 general QP-based IK, computed here without torch or a QP solver.
 
-Method: sequential equality-constrained least-distance steps (Newton on the KKT
-system, with the Gauss-Newton Hessian), each step split into the minimum-norm task
-step ``-J^+ r`` and the posture step ``-(I - J^+ J)(theta - theta_h)`` in the task's
-null space. Globalisation: a step is taken when it lowers ``||r||^2`` (or lands within
-:data:`NEWTON_REGION` of the target); otherwise the task step is damped
-(Levenberg-Marquardt) without the posture part until it does. Joint limits: a
-primal active set, the ratio test stops a step at the first limit and holds that
-joint there; a held joint is released as soon as the multiplier of its limit in the
-step's QP (while restoring the task: the least-squares gradient) pulls it inside.
+Method: SQP, i.e. Newton on the KKT conditions. Each step solves the equality QP
+``min 1/2 x^T H x + e^T x  s.t.  J x = -r`` over the joints not held at a limit, with
+``e = theta - theta_h`` and H = I + sum_k nu_k d^2 r_k the exact Hessian of the
+Lagrangian (closed-form second derivatives of the revolute chain), so task and posture
+converge quadratically. Globalisation: the l1 merit ``1/2 |e|^2 + rho |r|_1`` with
+Armijo backtracking; when the SQP steps stop halving ``|r|_1`` (or no step length
+lowers the merit), Levenberg-Marquardt steps restore the task alone. The last Newton
+step (below ``step_tolerance_rad``) is taken and checked by forward kinematics alone.
+Joint limits: a primal active set, the ratio test stops a step at the first limit and
+holds that joint there; a held joint is released as soon as the multiplier of its
+limit in the step's QP (while restoring the task: the least-squares gradient) pulls
+it inside.
 
 Statuses (:attr:`HitPoseResult.status`):
 
@@ -64,9 +67,9 @@ HIT_POSE_STATUSES = ("ok", "out_of_reach", "joint_limit", "not_converged")
 """Every value :attr:`HitPoseResult.status` takes."""
 
 NEWTON_REGION = 1e-4
-"""A full step is always taken when it leaves every task residual below this [m, rad]:
-there Newton converges quadratically and a small rise of ``||r||`` from the posture step
-is corrected by the next iteration."""
+"""A step that leaves every task residual below this [m, rad] is taken on any decrease of the
+merit, not only a sufficient one: near a solution the full Newton step is then not cut short
+by the curvature of the task (the Maratos effect)."""
 
 _STALL_MU = 1e8
 """Levenberg-Marquardt damping above which no step lowers ``||r||``: the residual is stationary."""
