@@ -13,8 +13,9 @@ the steps of :func:`default_steps` in order and times each call:
   plan, then Eqs. 17-19 applied to it cumulatively (each QP step keeps its own plan).
 
 Printed per sweep and step: calls, p50 / p99 / max wall-clock latency [us] of the whole
-call, the p50 of the thread's CPU time per call [us] (the part that does not depend on
-what else the machine runs), the number of results that were not ok, and per sweep the ratio of each QP's p50 to the
+call, the p50 / p99 of the thread's CPU time per call [us] (wall p99 far above CPU p99:
+the process was preempted by other load; both high: garbage collection or solver work),
+the number of results that were not ok, and per sweep the ratio of each QP's p50 to the
 first QP variant's (direct-Clarabel block by default; ``--qp`` picks the variants). A final block checks the end of the sweep: the sweet spot of
 the modified plan at t_h against the last target, the largest difference point of the arm
 relative to its limit (Eq. 19), the largest reference-acceleration jump at t_c, and how
@@ -287,7 +288,8 @@ def end_checks(sc: Scenario, chain, steps: list, direction: Sequence[float], las
 def _fmt_row(name: str, times: list[float], cpu: list[float], failures: int) -> str:
     us = np.asarray(times) * 1e6
     p50, p99 = np.percentile(us, [50, 99])
-    return f"  {name:22s} {len(us):6d} {p50:9.0f} {p99:9.0f} {us.max():9.0f} {np.median(cpu) * 1e6:9.0f} {failures:6d}"
+    c50, c99 = np.percentile(np.asarray(cpu) * 1e6, [50, 99])
+    return f"  {name:22s} {len(us):6d} {p50:9.0f} {p99:9.0f} {us.max():9.0f} {c50:9.0f} {c99:9.0f} {failures:6d}"
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -349,7 +351,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"\nsweep dr = {direction} m/s, dt = {dt * 1e3:g} ms, {len(runs)} run(s) "
               f"(QP set-up before a sweep: " + ", ".join(f"{k} {v * 1e3:.0f} ms" for k, v in first.prepare_s.items())
               + ")")
-        print(f"  {'step':22s} {'calls':>6s} {'p50 us':>9s} {'p99 us':>9s} {'max us':>9s} {'cpu p50':>9s} {'not ok':>6s}")
+        print(f"  {'step':22s} {'calls':>6s} {'p50 us':>9s} {'p99 us':>9s} {'max us':>9s} {'cpu p50':>9s} {'cpu p99':>9s} {'not ok':>6s}")
         for step in steps:
             print(_fmt_row(step.name, pooled["latencies"][step.name], pooled["cpu"][step.name], failures[step.name]))
         qps = [s for s in steps if isinstance(s, QPStep)]
