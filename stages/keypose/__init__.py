@@ -1,1 +1,37 @@
-"""Stage ``keypose``: Table I's three key poses made consistent with fixed, flat feet (``keypose.mcap``)."""
+"""Stage ``keypose``: Table I's three key poses made consistent with fixed, flat feet (``keypose.mcap``).
+
+This module is the stage's declaration (what the registry loads at start-up: light imports only);
+the work is in :mod:`.stage`.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from swingopt.pipeline.artefacts import ArtefactWriter
+from swingopt.pipeline.stage import Stage, StageContext
+from swingopt.stages.keypose.config import KeyposeConf
+from swingopt.stages.keypose.messages import CHANNELS
+
+
+class KeyposeStage(Stage):
+    """Solve the key poses with fixed, flat feet."""
+
+    name = "keypose"
+    requires = ("model",)
+    config_group = "keypose"
+    config_schema = KeyposeConf
+    config_keys = ("robot", "keypose")
+    channels = CHANNELS
+    report = "swingopt.stages.keypose.report:render_keypose"
+    summary = "Table I key poses with fixed flat feet (IK)"
+
+    def preflight(self, conf: Any) -> None:
+        from swingopt.stages.keypose import stage  # heavy (torch, cvxpy): the registry imports declarations only
+
+        stage.preflight(conf)
+
+    def run(self, ctx: StageContext, out: ArtefactWriter) -> None:
+        from swingopt.stages.keypose import stage  # heavy: see preflight
+
+        stage.run(ctx, out)

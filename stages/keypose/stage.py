@@ -21,6 +21,7 @@ import math
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -29,16 +30,16 @@ from swingopt.pipeline.artefacts import ArtefactWriter
 from swingopt.pipeline.errors import ConfigError, KeyPoseError, SolverError
 from swingopt.pipeline.foxglove import add_foxglove_channels
 from swingopt.pipeline.messages import json_schema
+from swingopt.pipeline.stage import StageContext
 from swingopt.robots.geometry import matrix_to_quat_xyzw
 from swingopt.robots.ik import IKResult, solve_ik, task_residuals
 from swingopt.robots.loader import SwingModel, build_swing_model
 from swingopt.robots.racket_ik import sole_targets
-from swingopt.robots.support import SolePose, SupportPolygon
-from swingopt.pipeline.stage import Stage, StageContext
-from swingopt.stages.keypose.config import FeetConf, KeyposeConf
-from swingopt.stages.keypose.messages import CHANNELS, POSE_TOPIC, SUPPORT_TOPIC, KeyPose, SoleOnFloor
-from swingopt.stages.keypose.messages import SupportPolygon as SupportMessage
 from swingopt.robots.scene import scene_message, tf_message
+from swingopt.robots.support import SolePose, SupportPolygon
+from swingopt.stages.keypose.config import FeetConf, KeyposeConf
+from swingopt.stages.keypose.messages import POSE_TOPIC, SUPPORT_TOPIC, KeyPose, SoleOnFloor
+from swingopt.stages.keypose.messages import SupportPolygon as SupportMessage
 
 RESIDUAL_KEYS = ("left_sole_position_m", "left_sole_rotation_rad", "right_sole_position_m", "right_sole_rotation_rad")
 
@@ -86,7 +87,7 @@ def key_pose_table(kp: KeyposeConf, sm: SwingModel) -> KeyPoseTable:
     names = km.joint_names
     q = np.zeros((3, km.n_dof))
     q[:, :3] = sm.desc.root_initial_xyz
-    for joint, angles in kp.angles_deg.items():
+    for joint in kp.angles_deg:
         if joint not in names:
             raise KeyPoseError(f"keypose.angles_deg.{joint}", joint, joint, names, "unknown joint name")
     missing = [n for n in names if n not in kp.angles_deg]
@@ -175,7 +176,9 @@ def solve_key_poses(kp: KeyposeConf, sm: SwingModel, log=None) -> tuple[KeyPoseT
         resid = sole_residuals(sm, res.q, soles)
         if not res.converged:
             worst = max(resid, key=resid.get)
-            raise SolverError("keypose IK (CLARABEL QPs)", "not converged", f"{name} pose after {res.iterations} iterations: worst residual {worst} = {resid[worst]:.3e} > tolerance {kp.tolerance:g}")
+            raise SolverError("keypose IK (CLARABEL QPs)", "not converged",
+                              f"{name} pose after {res.iterations} iterations: worst residual {worst} = {resid[worst]:.3e} "
+                              f"> tolerance {kp.tolerance:g}")
         if log:
             log.info("keypose %-8s %2d iterations, sole residual %.1e m / %.1e rad, max |change| %.2f deg",
                      name, res.iterations, res.max_position_residual, res.max_rotation_residual,
@@ -184,55 +187,47 @@ def solve_key_poses(kp: KeyposeConf, sm: SwingModel, log=None) -> tuple[KeyPoseT
     return table, soles, solved
 
 
-class KeyposeStage(Stage):
-    """Solve the key poses with fixed, flat feet."""
+def preflight(conf: Any) -> None:
+    """Table I names known joints within their limits (raises KeyPoseError)."""
+    key_pose_table(conf.keypose, build_swing_model(conf.robot))
 
-    name = "keypose"
-    requires = ("model",)
-    config_group = "keypose"
-    config_schema = KeyposeConf
-    config_keys = ("robot", "keypose")
-    channels = CHANNELS
-    report = "swingopt.stages.keypose.report:render_keypose"
-    summary = "Table I key poses with fixed flat feet (IK)"
 
-    def preflight(self, conf) -> None:
-        key_pose_table(conf.keypose, build_swing_model(conf.robot))
+def run(ctx: StageContext, out: ArtefactWriter) -> None:
+    """Solve the key poses and write keypose.mcap."""
+    urdf = ctx.artefact("model").attachment("robot.urdf").decode()
+    sm = build_swing_model(ctx.conf.robot, urdf=urdf)
+    km = sm.kinematics
+    table, soles, solved = solve_key_poses(ctx.conf.keypose, sm, ctx.log)
 
-    def run(self, ctx: StageContext, out: ArtefactWriter) -> None:
-        urdf = ctx.artefact("model").attachment("robot.urdf").decode()
-        sm = build_swing_model(ctx.conf.robot, urdf=urdf)
-        km = sm.kinematics
-        table, soles, solved = solve_key_poses(ctx.conf.keypose, sm, ctx.log)
+    out.add_channel(POSE_TOPIC, KeyPose)
+    out.add_channel(SUPPORT_TOPIC, SupportMessage)
+    add_foxglove_channels(out)
+    lower, upper = np.degrees(km.limits.lower), np.degrees(km.limits.upper)
+    w = table.weights[6:]
+    for k, sp in enumerate(solved):
+        t_ns = k * 1_000_000_000
+        dev = np.degrees(sp.q[6:] - table.q[k, 6:])
+        out.write(POSE_TOPIC, KeyPose(
+            name=sp.name, index=k, dof_names=km.dof_names, q=sp.q, joint_names=km.joint_names,
+            table_deg=np.degrees(table.q[k, 6:]), solved_deg=np.degrees(sp.q[6:]), lower_deg=lower, upper_deg=upper,
+            fixed=table.held.tolist(), residuals={**sp.residuals, "joint_limit_violation_rad": sp.ik.limit_violation_rad},
+            table_residuals={**sp.table_residuals, "joint_limit_violation_rad": 0.0}, iterations=sp.ik.iterations,
+            weighted_rms_deviation_deg=float(np.sqrt(np.sum(w * dev**2) / max(np.sum(w > 0), 1))),
+        ), t_ns)
+        out.write("/tf", tf_message(km, sp.q, t_ns), t_ns)
+    poly = SupportPolygon.of(soles["left"], soles["right"], sm.desc.soles["left"], sm.desc.soles["right"])
+    out.write(SUPPORT_TOPIC, SupportMessage(
+        left_sole=SoleOnFloor(xyz=soles["left"].position, yaw_rad=float(soles["left"].yaw), corners_xy=poly.left_corners),
+        right_sole=SoleOnFloor(xyz=soles["right"].position, yaw_rad=float(soles["right"].yaw), corners_xy=poly.right_corners),
+        hull_xy=poly.hull,
+    ), 0)
+    out.write("/robot/scene", scene_message(urdf, 0), 0)
+    out.attach("robot.urdf", urdf.encode(), "application/xml")
+    if ctx.conf.keypose.render:
+        for name, png in zip(table.names, render_key_poses(sm, [s.q for s in solved])):
+            out.attach(f"pose_{name}.png", png, "image/png")
+        ctx.log.info("keypose: rendered %d pictures", len(solved))
 
-        out.add_channel(POSE_TOPIC, KeyPose)
-        out.add_channel(SUPPORT_TOPIC, SupportMessage)
-        add_foxglove_channels(out)
-        lower, upper = np.degrees(km.limits.lower), np.degrees(km.limits.upper)
-        w = table.weights[6:]
-        for k, sp in enumerate(solved):
-            t_ns = k * 1_000_000_000
-            dev = np.degrees(sp.q[6:] - table.q[k, 6:])
-            out.write(POSE_TOPIC, KeyPose(
-                name=sp.name, index=k, dof_names=km.dof_names, q=sp.q, joint_names=km.joint_names,
-                table_deg=np.degrees(table.q[k, 6:]), solved_deg=np.degrees(sp.q[6:]), lower_deg=lower, upper_deg=upper,
-                fixed=table.held.tolist(), residuals={**sp.residuals, "joint_limit_violation_rad": sp.ik.limit_violation_rad},
-                table_residuals={**sp.table_residuals, "joint_limit_violation_rad": 0.0}, iterations=sp.ik.iterations,
-                weighted_rms_deviation_deg=float(np.sqrt(np.sum(w * dev**2) / max(np.sum(w > 0), 1))),
-            ), t_ns)
-            out.write("/tf", tf_message(km, sp.q, t_ns), t_ns)
-        poly = SupportPolygon.of(soles["left"], soles["right"], sm.desc.soles["left"], sm.desc.soles["right"])
-        out.write(SUPPORT_TOPIC, SupportMessage(
-            left_sole=SoleOnFloor(xyz=soles["left"].position, yaw_rad=float(soles["left"].yaw), corners_xy=poly.left_corners),
-            right_sole=SoleOnFloor(xyz=soles["right"].position, yaw_rad=float(soles["right"].yaw), corners_xy=poly.right_corners),
-            hull_xy=poly.hull,
-        ), 0)
-        out.write("/robot/scene", scene_message(urdf, 0), 0)
-        out.attach("robot.urdf", urdf.encode(), "application/xml")
-        if ctx.conf.keypose.render:
-            for name, png in zip(table.names, render_key_poses(sm, [s.q for s in solved])):
-                out.attach(f"pose_{name}.png", png, "image/png")
-            ctx.log.info("keypose: rendered %d pictures", len(solved))
 
 
 def render_key_poses(sm: SwingModel, qs: list[np.ndarray]) -> list[bytes]:
