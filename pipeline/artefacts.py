@@ -37,7 +37,7 @@ import numpy as np
 from mcap.records import Attachment, Channel, Message, Metadata, Schema, Statistics
 from mcap.writer import CompressionType, Writer
 
-from swingopt.pipeline import messages
+from swingopt.pipeline import __version__, messages
 from swingopt.pipeline.atomic import atomic_open
 from swingopt.pipeline.errors import ArtefactError
 from swingopt.pipeline.mcap_check import MCAP_MAGIC, Scan, scan
@@ -50,12 +50,7 @@ MESSAGE_ENCODING = "json"
 
 
 def _package_version() -> str:
-    try:
-        from swingopt.pipeline import __version__
-
-        return str(__version__)
-    except ImportError:  # pragma: no cover
-        return "unknown"
+    return str(__version__)
 
 
 def _json_default(obj: Any) -> Any:

@@ -19,6 +19,8 @@ from collections.abc import Sequence
 from dataclasses import field, make_dataclass
 from typing import Any, Optional
 
+from hydra import compose as hydra_compose
+from hydra import initialize_config_module
 from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import MissingMandatoryValue, OmegaConfBaseException
@@ -122,9 +124,6 @@ def compose(overrides: Sequence[str] = (), registry: Registry | None = None) -> 
     Raises:
         ConfigError: an unknown or invalid key.
     """
-    from hydra import compose as hydra_compose
-    from hydra import initialize_config_module
-
     register_configs(registry)
     with initialize_config_module(version_base="1.3", config_module=CONFIG_MODULE):
         cfg = hydra_compose("config", overrides=list(overrides))

@@ -29,7 +29,7 @@ from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from omegaconf import MISSING, DictConfig, ListConfig
+from omegaconf import MISSING, DictConfig, ListConfig, OmegaConf
 
 from swingopt.pipeline.errors import ConfigError, UnknownKeyError
 
@@ -310,7 +310,5 @@ def _plain(cfg: DictConfig, key: str) -> Any:
         node = node._get_node(part) if isinstance(node, DictConfig) else None
     value = getattr(node, "_value", lambda: node)()
     if isinstance(value, (DictConfig, ListConfig)):
-        from omegaconf import OmegaConf
-
         return OmegaConf.to_container(value)
     return value

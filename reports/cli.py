@@ -16,6 +16,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from swingopt.pipeline.errors import EXIT_CODE, SwingoptError
+from swingopt.reports.builder import build_report
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -40,8 +41,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         0 on success, :data:`EXIT_CODE` on a swingopt error.
     """
     args = _parser().parse_args(argv)
-    from swingopt.reports.builder import build_report
-
     try:
         path = build_report(args.run_dir, args.out, include=args.include)
     except SwingoptError as exc:

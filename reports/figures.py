@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 import plotly.graph_objects as go
+from plotly.subplots import make_subplots
 
 from swingopt.robots.rotations import quat_to_matrix
 
@@ -272,8 +273,6 @@ def joint_velocity_figure(
         cols: panels per row.
         title: figure title.
     """
-    from plotly.subplots import make_subplots
-
     names = list(velocities)
     cols = max(1, min(int(cols), len(names) or 1))
     rows = max(1, -(-len(names) // cols))
@@ -403,8 +402,6 @@ def convergence_figure(
         worst_violation: worst constraint violation per iteration (any unit, > 0 drawn).
         title: figure title.
     """
-    from plotly.subplots import make_subplots
-
     it = np.asarray(iterations, float)
     viol = np.array([float(v) if v is not None and float(v) > 0.0 else np.nan for v in worst_violation], float)
     fig = make_subplots(rows=2, cols=1, shared_xaxes=True, vertical_spacing=0.08,

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from swingopt.pipeline.atomic import atomic_write_text
 from swingopt.pipeline.errors import ConfigError, RobotModelError
 from swingopt.robots.description import RobotDescription
 from swingopt.robots.racket import RacketModel
@@ -103,7 +104,5 @@ def assemble_urdf(desc: RobotDescription, racket: RacketModel, mount: RacketMoun
 
 def write_urdf(text: str, path: Path) -> Path:
     """Write an assembled URDF atomically and return its path."""
-    from swingopt.pipeline.atomic import atomic_write_text
-
     atomic_write_text(path, text)
     return path

@@ -28,6 +28,8 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
+from swingopt.pipeline.atomic import atomic_write_text
+from swingopt.robots.description import load_description
 from swingopt.robots.figures import RobotFigures, axis_angle_matrix, load_figures
 from swingopt.robots.rotations import matrix_to_rpy
 
@@ -92,10 +94,11 @@ def build_urdf(fig: RobotFigures, sole_frames: list[str] = (), name: str | None 
     for link in fig.links.values():
         i = link.inertia
         lines.append(f'  <link name="{link.name}">')
+        inertia = " ".join(f'{k}="{_f(i[k])}"' for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"))
         lines.append(f'    <inertial><origin xyz="{_xyz(link.com)}" rpy="0 0 0"/><mass value="{_f(link.mass)}"/>'
-                     f'<inertia ixx="{_f(i["ixx"])}" ixy="{_f(i["ixy"])}" ixz="{_f(i["ixz"])}" iyy="{_f(i["iyy"])}" iyz="{_f(i["iyz"])}" izz="{_f(i["izz"])}"/></inertial>')
+                     f'<inertia {inertia}/></inertial>')
         rgba = _xyz(_color(link.name))
-        for k, (c, s, rpy) in enumerate(_clipped_boxes(fig, link.name, clip.get(link.name))):
+        for c, s, rpy in _clipped_boxes(fig, link.name, clip.get(link.name)):
             geom = f'<origin xyz="{_xyz(c)}" rpy="{_xyz(rpy)}"/><geometry><box size="{_xyz(s)}"/></geometry>'
             lines.append(f'    <visual>{geom}<material name="{link.name}_mat"><color rgba="{rgba}"/></material></visual>')
             lines.append(f'    <collision>{geom}</collision>')
@@ -112,7 +115,8 @@ def build_urdf(fig: RobotFigures, sole_frames: list[str] = (), name: str | None 
             for prefix, v in fig.velocity_overrides.items():
                 if j.name.startswith(prefix):
                     vel = v
-            lines.append(f'    <axis xyz="{_xyz(j.axis)}"/><limit lower="{_f(j.lower)}" upper="{_f(j.upper)}" velocity="{_f(vel)}" effort="{_f(j.peak_torque)}"/>')
+            lines.append(f'    <axis xyz="{_xyz(j.axis)}"/><limit lower="{_f(j.lower)}" upper="{_f(j.upper)}" '
+                         f'velocity="{_f(vel)}" effort="{_f(j.peak_torque)}"/>')
         lines.append("  </joint>")
     for fr in fig.frames.values():
         rpy = (0.0, 0.0, 0.0)
@@ -128,8 +132,6 @@ def build_urdf(fig: RobotFigures, sole_frames: list[str] = (), name: str | None 
 
 def main(argv: list[str] | None = None) -> int:
     """CLI: regenerate ``<robot_dir>/<urdf>`` from ``figures.yaml`` and ``robot.yaml``."""
-    from swingopt.robots.description import load_description
-
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("robot_dir", type=Path, help="robot folder holding figures.yaml and robot.yaml")
     ap.add_argument("--check", action="store_true", help="exit 1 if the committed URDF differs")
@@ -141,8 +143,6 @@ def main(argv: list[str] | None = None) -> int:
         same = desc.urdf_path.is_file() and desc.urdf_path.read_text() == text
         print("up to date" if same else f"{desc.urdf_path} is out of date")
         return 0 if same else 1
-    from swingopt.pipeline.atomic import atomic_write_text
-
     atomic_write_text(desc.urdf_path, text)
     print(desc.urdf_path)
     return 0

@@ -35,6 +35,8 @@ from swingopt.robots.geometry import matrix_to_quat_xyzw
 from swingopt.robots.ik import IKResult, solve_ik, task_residuals
 from swingopt.robots.loader import SwingModel, build_swing_model
 from swingopt.robots.racket_ik import sole_targets
+from swingopt.robots.rendering import Camera, RobotPose, render_poses
+from swingopt.robots.rotations import rpy_to_matrix
 from swingopt.robots.scene import scene_message, tf_message
 from swingopt.robots.support import SolePose, SupportPolygon
 from swingopt.stages.keypose.config import FeetConf, KeyposeConf
@@ -232,9 +234,6 @@ def run(ctx: StageContext, out: ArtefactWriter) -> None:
 
 def render_key_poses(sm: SwingModel, qs: list[np.ndarray]) -> list[bytes]:
     """TinyRenderer pictures (PNG) of configurations, seen from the front-right like the paper's Fig. 3."""
-    from swingopt.robots.rendering import Camera, RobotPose, render_poses
-    from swingopt.robots.rotations import rpy_to_matrix
-
     km = sm.kinematics
     poses = []
     for q in qs:
