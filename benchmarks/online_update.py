@@ -16,10 +16,11 @@ Printed per sweep and step: calls, p50 / p99 / max wall-clock latency [us] of th
 call, the p50 / p99 of the thread's CPU time per call [us] (wall p99 far above CPU p99:
 the process was preempted by other load; both high: garbage collection or solver work),
 the number of results that were not ok, and per sweep the ratio of each QP's p50 to the
-first QP variant's (direct-Clarabel block by default; ``--qp`` picks the variants). A final block checks the end of the sweep: the sweet spot of
-the modified plan at t_h against the last target, the largest difference point of the arm
-relative to its limit (Eq. 19), the largest reference-acceleration jump at t_c, and how
-much the modification moved theta and theta' at t_f.
+first QP variant's (direct-Clarabel block by default; ``--qp`` picks the variants). A
+final block checks the end of the sweep: the sweet spot of the modified plan at t_h
+against the last target, the largest difference point of the arm relative to its limit
+(Eq. 19), the largest reference-acceleration jump at t_c, and how much the modification
+moved theta and theta' at t_f.
 
 The swing: by default the minimum-jerk B-spline through the Table I key poses (config
 ``keypose.angles_deg``, root standing at the robot's initial height, t_h = 1.596 s, the
@@ -41,9 +42,14 @@ import sys
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
+
+if TYPE_CHECKING:
+    from swingopt.robots.bspline import UniformBSpline
+    from swingopt.robots.model import RobotModel
 
 DIRECTIONS = {"-z 0.2": (0.0, 0.0, -0.2), "+x 0.05": (0.05, 0.0, 0.0), "-x 0.05": (-0.05, 0.0, 0.0)}
 """Target velocities dr [m/s] of the paper's sweep."""
@@ -70,14 +76,14 @@ class Scenario:
         label: what the swing is.
     """
 
-    spline: object
+    spline: UniformBSpline
     ctrl: np.ndarray
     hit_time: float
     arm_columns: np.ndarray
     velocity_limits: np.ndarray
     lower: np.ndarray
     upper: np.ndarray
-    model: object
+    model: RobotModel
     arm_joints: tuple[str, ...]
     label: str
 
@@ -237,8 +243,8 @@ def run_sweep(sc: Scenario, chain, steps: list, direction: Sequence[float], dt: 
             t0 = time.perf_counter()
             step.modifier.prepare(sc.hit_time)
             prepare[step.name] = time.perf_counter() - t0
-    lat = {s.name: [] for s in steps}
-    cpu = {s.name: [] for s in steps}
+    lat: dict[str, list[float]] = {s.name: [] for s in steps}
+    cpu: dict[str, list[float]] = {s.name: [] for s in steps}
     fail = {s.name: 0 for s in steps}
     state = SweepState(0.0, sc.hit_time, r0, normal, theta_h.copy())
     n_updates = int(np.floor(last_update / dt + 1e-9)) + 1
@@ -345,8 +351,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             steps = default_steps(sc, chain, variants)
             runs.append((steps, run_sweep(sc, chain, steps, DIRECTIONS[direction], dt, last)))
         steps, first = runs[0]
-        pooled = {key: {name: sum((getattr(r, key)[name] for _, r in runs), []) for name in first.latencies}
-                  for key in ("latencies", "cpu")}
+        pooled: dict[str, dict[str, list[float]]] = {
+            key: {name: sum((getattr(r, key)[name] for _, r in runs), []) for name in first.latencies}
+            for key in ("latencies", "cpu")}
         failures = {name: sum(r.failures[name] for _, r in runs) for name in first.failures}
         print(f"\nsweep dr = {direction} m/s, dt = {dt * 1e3:g} ms, {len(runs)} run(s) "
               f"(QP set-up before a sweep: " + ", ".join(f"{k} {v * 1e3:.0f} ms" for k, v in first.prepare_s.items())

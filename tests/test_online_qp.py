@@ -151,7 +151,9 @@ def test_backends_and_batchings_agree(swing, qps, limits):
 
 
 def _rows(spline, tc, th, active):
-    b = lambda t, o: spline.basis(torch.tensor([t], dtype=T), o).numpy()[0][list(active)]
+    def b(t, o):
+        return spline.basis(torch.tensor([t], dtype=T), o).numpy()[0][list(active)]
+
     return np.vstack([b(tc, 0), b(tc, 1), b(th, 0)])
 
 

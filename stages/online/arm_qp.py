@@ -498,19 +498,22 @@ class ArmTrajectoryQP:
             failed = tuple(int(j) for j in joints if self._solver.solve(_column(data, j)).status != "optimal")
             return out.status, out.solver_status, out.solve_time_s, None, failed
         x = np.zeros((len(data.structure.active), self.n_joints))
-        texts, statuses, total, failed = [], [], 0.0, []
+        texts: list[str] = []
+        statuses: list[str] = []
+        failing: list[int] = []
+        total = 0.0
         for j in joints:
-            out = self._solver.solve(_column(data, int(j)))
-            total += out.solve_time_s
-            texts.append(out.solver_status)
-            statuses.append(out.status)
-            if out.status == "optimal":
-                x[:, j] = out.x[:, 0]
+            one = self._solver.solve(_column(data, int(j)))
+            total += one.solve_time_s
+            texts.append(one.solver_status)
+            statuses.append(one.status)
+            if one.status == "optimal" and one.x is not None:
+                x[:, j] = one.x[:, 0]
             else:
-                failed.append(int(j))
+                failing.append(int(j))
         status = _worst(statuses)
         text = texts[0] if len(set(texts)) == 1 else "; ".join(texts)
-        return status, text, total, (x if not failed else None), tuple(failed)
+        return status, text, total, (x if not failing else None), tuple(failing)
 
 
 class OnlineArmModifier:

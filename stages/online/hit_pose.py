@@ -71,6 +71,9 @@ NEWTON_REGION = 1e-4
 merit, not only a sufficient one: near a solution the full Newton step is then not cut short
 by the curvature of the task (the Maratos effect)."""
 
+_NOTHING = np.empty((0, 0))
+_NOTHING.setflags(write=False)
+
 _STALL_MU = 1e8
 """Levenberg-Marquardt damping above which no step lowers ``||r||``: the residual is stationary."""
 _MU_START, _MU_MIN = 1e-6, 1e-12
@@ -120,7 +123,7 @@ class HitPoseResult:
 class _Iterate:
     theta: np.ndarray
     residual: np.ndarray  # (5,) [position (m); t_1 . n, t_2 . n]
-    jacobian: np.ndarray | None  # (5, n); None for the final, polished iterate
+    jacobian: np.ndarray  # (5, n); empty for the final, polished iterate
     position_error: float
     normal_angle: float
     axes: np.ndarray  # (3, n) world joint axes z_i (the angular rows of the Jacobian)
@@ -261,14 +264,14 @@ class HitPoseSolver:
         kin = self.chain.forward(theta, with_jacobian=with_jacobian)
         a = kin.rotation[:, self.normal_axis]
         r = np.concatenate((kin.position - point, tangents @ a))
-        if with_jacobian:
+        if kin.jacobian is not None:
             jw = kin.jacobian[3:]
             x, y, z = a.tolist()
             # d(t . n)/dtheta_i = t . (z_i x n) = (t @ [-n]x) z_i
             minus_skew = np.array([[0.0, z, -y], [-z, 0.0, x], [y, -x, 0.0]])
             jac = np.concatenate((kin.jacobian[:3], (tangents @ minus_skew) @ jw))
-        else:
-            jw = jac = minus_skew = None
+        else:  # the final, polished iterate: only its residual is read
+            jw = jac = minus_skew = _NOTHING
         r0, r1, r2, r3, r4 = values = r.tolist()
         angle = math.atan2(math.hypot(r3, r4), float(a @ normal))
         magnitudes = [abs(v) for v in values]
@@ -427,8 +430,8 @@ class HitPoseSolver:
         the task's null space is not positive definite (far from a solution).
         """
         n = len(e)
-        all_free = not held.any()
-        free = None if all_free else held == 0
+        free = held == 0
+        all_free = bool(free.all())
         jf = s.jacobian if all_free else s.jacobian[:, free]
         ef = e if all_free else e[free]
         nf = jf.shape[1]
