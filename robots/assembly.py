@@ -64,7 +64,7 @@ def assemble_urdf(desc: RobotDescription, racket: RacketModel, mount: RacketMoun
     except (OSError, ET.ParseError) as exc:
         raise RobotModelError(desc.urdf_path, f"cannot read URDF: {exc}") from None
     robot = tree.getroot()
-    links = {e.get("name") for e in robot.findall("link")}
+    links = {str(e.get("name")) for e in robot.findall("link")}
     if desc.hand_frame not in links:
         raise RobotModelError(desc.urdf_path, f"hand frame {desc.hand_frame!r} is not a link", sorted(links))
     for name in (RACKET_LINK, SWEET_SPOT_FRAME):
@@ -75,7 +75,7 @@ def assemble_urdf(desc: RobotDescription, racket: RacketModel, mount: RacketMoun
     inertial = ET.SubElement(link, "inertial")
     ET.SubElement(inertial, "origin", xyz=_fmt(racket.com), rpy="0 0 0")
     ET.SubElement(inertial, "mass", value=repr(float(racket.mass)))
-    ET.SubElement(inertial, "inertia", **{k: repr(float(i[a, b])) for k, (a, b) in INERTIA_INDEX.items()})
+    ET.SubElement(inertial, "inertia", {k: repr(float(i[a, b])) for k, (a, b) in INERTIA_INDEX.items()})
     for box in racket.collision_boxes:
         for tag in ("visual", "collision"):
             el = ET.SubElement(link, tag)

@@ -47,7 +47,7 @@ from __future__ import annotations
 
 import math
 from fractions import Fraction
-from functools import lru_cache
+from functools import cache
 
 import numpy as np
 import scipy.interpolate
@@ -62,7 +62,7 @@ _DOMAIN_RTOL = 1e-12
 (rounding from ``t_f`` arithmetic) and evaluated with the nearest end interval."""
 
 
-@lru_cache(maxsize=None)
+@cache
 def _basis_matrix_exact(degree: int) -> tuple[tuple[Fraction, ...], ...]:
     """Exact uniform B-spline basis matrix, see :func:`basis_matrix`."""
     n = degree
@@ -287,9 +287,9 @@ class UniformBSpline:
         if self.degree < 3:
             raise ValueError(f"jerk_gram requires degree >= 3, got degree={self.degree}")
         n_pts = max(1, math.ceil((2 * (self.degree - 3) + 1) / 2))
-        x, w = np.polynomial.legendre.leggauss(n_pts)
-        x = torch.as_tensor(x, dtype=_DTYPE)
-        w = torch.as_tensor(w, dtype=_DTYPE)
+        x_np, w_np = np.polynomial.legendre.leggauss(n_pts)
+        x = torch.as_tensor(x_np, dtype=_DTYPE)
+        w = torch.as_tensor(w_np, dtype=_DTYPE)
         s = torch.arange(self.n_intervals, dtype=_DTYPE)
         times = ((s[:, None] + (x[None, :] + 1.0) / 2.0) * self.spacing).reshape(-1)
         weights = (w * self.spacing / 2.0).repeat(self.n_intervals)

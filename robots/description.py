@@ -49,7 +49,7 @@ class RobotDescription:
     urdf_path: Path
     credit: str
     root_link: str
-    root_initial_xyz: tuple[float, float, float]
+    root_initial_xyz: tuple[float, ...]
     soles: dict[str, SoleSpec]
     hand_frame: str
     racket_arm: tuple[str, ...]
@@ -110,7 +110,7 @@ def check_urdf(path: Path, required_links: list[str]) -> set[str]:
         raise RobotModelError(path, f"malformed URDF XML: {exc}") from None
     if root.tag != "robot":
         raise RobotModelError(path, f"root element is <{root.tag}>, not <robot>")
-    links = {e.get("name") for e in root.findall("link")}
+    links = {str(e.get("name")) for e in root.findall("link")}
     for name in required_links:
         if name not in links:
             raise RobotModelError(path, f"link {name!r} named in robot.yaml is not in the URDF", sorted(links))
@@ -137,7 +137,8 @@ def load_description(folder: str | Path, validate_urdf: bool = True) -> RobotDes
             raise RobotModelError(path, f"soles lacks '{side}'", ["left", "right"])
         sd = sole_data[side]
         rect = sd.get("rectangle", {})
-        soles[side] = SoleSpec(side, str(sd["frame"]), _range(path, f"soles.{side}.rectangle.x", rect.get("x")), _range(path, f"soles.{side}.rectangle.y", rect.get("y")))
+        soles[side] = SoleSpec(side, str(sd["frame"]), _range(path, f"soles.{side}.rectangle.x", rect.get("x")),
+                               _range(path, f"soles.{side}.rectangle.y", rect.get("y")))
     desc = RobotDescription(
         name=str(_need(path, data, "name")),
         folder=folder,

@@ -22,9 +22,9 @@ from swingopt.pipeline.errors import RobotModelError
 class BoxFigure:
     """A box of a link: centre [m] and full edge lengths [m] in the link frame."""
 
-    center: tuple[float, float, float]
-    size: tuple[float, float, float]
-    rotation_axis_angle: tuple[float, float, float, float] | None = None  # axis (3,), angle [rad]
+    center: tuple[float, ...]
+    size: tuple[float, ...]
+    rotation_axis_angle: tuple[float, ...] | None = None  # axis (3,), angle [rad]
 
 
 @dataclass(frozen=True)
@@ -33,7 +33,7 @@ class LinkFigure:
 
     name: str
     mass: float
-    com: tuple[float, float, float]
+    com: tuple[float, ...]
     inertia: dict[str, float]
     boxes: tuple[BoxFigure, ...]
 
@@ -45,13 +45,13 @@ class JointFigure:
     name: str
     parent: str
     child: str
-    origin_xyz: tuple[float, float, float]
-    axis: tuple[float, float, float]
+    origin_xyz: tuple[float, ...]
+    axis: tuple[float, ...]
     lower: float | None
     upper: float | None
     velocity: float | None
     peak_torque: float | None
-    origin_rotation_axis_angle: tuple[float, float, float, float] | None = None
+    origin_rotation_axis_angle: tuple[float, ...] | None = None
     actuated: bool = True
 
 
@@ -61,8 +61,8 @@ class FrameFigure:
 
     name: str
     parent: str
-    xyz: tuple[float, float, float]
-    rotation_axis_angle_deg: tuple[float, float, float, float] | None = None
+    xyz: tuple[float, ...]
+    rotation_axis_angle_deg: tuple[float, ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -72,7 +72,7 @@ class RobotFigures:
     path: Path
     robot: str
     root_link: str
-    root_initial_xyz: tuple[float, float, float]
+    root_initial_xyz: tuple[float, ...]
     total_mass: float
     joints: tuple[JointFigure, ...]
     fixed_joints: tuple[JointFigure, ...]
@@ -171,7 +171,8 @@ def load_figures(path: str | Path) -> RobotFigures:
         if fd["parent"] not in links:
             raise RobotModelError(path, f"frame {name!r} refers to unknown link {fd['parent']!r}", sorted(links))
         rot = fd.get("rotation_axis_angle_deg")
-        frames[name] = FrameFigure(name, fd["parent"], _vec(path, f"frame {name}.xyz", fd["xyz"], 3), None if rot is None else _vec(path, f"frame {name}.rotation", rot, 4))
+        frames[name] = FrameFigure(name, fd["parent"], _vec(path, f"frame {name}.xyz", fd["xyz"], 3),
+                                   None if rot is None else _vec(path, f"frame {name}.rotation", rot, 4))
     return RobotFigures(
         path=path,
         robot=str(data.get("robot", path.parent.name)),

@@ -27,7 +27,7 @@ class LinkBox:
     center: np.ndarray
     rotation: np.ndarray
     size: np.ndarray
-    rgba: tuple[float, float, float, float]
+    rgba: tuple[float, ...]
 
     @property
     def quat_xyzw(self) -> np.ndarray:
@@ -50,8 +50,8 @@ def matrix_to_quat_xyzw(r: np.ndarray) -> np.ndarray:
         q[i] = 0.25 * s
         q[j] = (r[j, i] + r[i, j]) / s
         q[k] = (r[k, i] + r[i, k]) / s
-    q = np.array(q)
-    return q / np.linalg.norm(q)
+    quat = np.array(q)
+    return quat / np.linalg.norm(quat)
 
 
 def urdf_boxes(urdf_text: str) -> list[LinkBox]:
@@ -62,7 +62,7 @@ def urdf_boxes(urdf_text: str) -> list[LinkBox]:
         colors = []
         for vis in link.findall("visual"):
             c = vis.find("material/color")
-            colors.append(tuple(float(x) for x in c.get("rgba").split()) if c is not None else (0.6, 0.6, 0.6, 1.0))
+            colors.append(tuple(float(x) for x in str(c.get("rgba")).split()) if c is not None else (0.6, 0.6, 0.6, 1.0))
         for k, col in enumerate(link.findall("collision")):
             box = col.find("geometry/box")
             if box is None:
@@ -71,6 +71,6 @@ def urdf_boxes(urdf_text: str) -> list[LinkBox]:
             xyz = [float(x) for x in (o.get("xyz", "0 0 0") if o is not None else "0 0 0").split()]
             rpy = [float(x) for x in (o.get("rpy", "0 0 0") if o is not None else "0 0 0").split()]
             rot = rpy_to_matrix(torch.tensor(rpy, dtype=torch.float64)).numpy()
-            size = np.array([float(x) for x in box.get("size").split()])
-            out.append(LinkBox(link.get("name"), np.array(xyz), rot, size, colors[k] if k < len(colors) else (0.6, 0.6, 0.6, 1.0)))
+            size = np.array([float(x) for x in str(box.get("size")).split()])
+            out.append(LinkBox(str(link.get("name")), np.array(xyz), rot, size, colors[k] if k < len(colors) else (0.6, 0.6, 0.6, 1.0)))
     return out

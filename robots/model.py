@@ -74,14 +74,19 @@ def _number(text: str, source: str, what: str, positive: bool = False) -> float:
     return x
 
 
-def _joint_table(root: ET.Element, source: str) -> tuple[dict[str, tuple[str, str, str]], dict[str, tuple[float, ...]], dict[str, list[float]]]:
+JointTable = tuple[dict[str, tuple[str, str, str]], dict[str, tuple[float, float, float, float]], dict[str, list[float]]]
+
+
+def _joint_table(root: ET.Element, source: str) -> JointTable:
     """Child link -> (joint, parent link, type); joint -> (lower, upper, velocity, effort); joint -> axis.
 
     Raises:
         RobotModelError: a joint misses its name, parent, child or limit, or a limit is not finite,
             a velocity or effort limit is not > 0, lower >= upper, or a joint is prismatic.
     """
-    parent_of, limits, axes = {}, {}, {}
+    parent_of: dict[str, tuple[str, str, str]] = {}
+    limits: dict[str, tuple[float, float, float, float]] = {}
+    axes: dict[str, list[float]] = {}
     for j in root.findall("joint"):
         name = _attr(j, "name", source, "a <joint>")
         parts = {}
@@ -90,7 +95,7 @@ def _joint_table(root: ET.Element, source: str) -> tuple[dict[str, tuple[str, st
             if e is None:
                 raise RobotModelError(source, f"joint {name!r} has no <{tag}>")
             parts[tag] = _attr(e, "link", source, f"joint {name!r}'s <{tag}>")
-        parent_of[parts["child"]] = (name, parts["parent"], j.get("type"))
+        parent_of[parts["child"]] = (name, parts["parent"], str(j.get("type")))
         if j.get("type") == "prismatic":
             raise RobotModelError(source, f"joint {name!r} is prismatic", "revolute joints only")
         if j.get("type") not in ("revolute", "continuous"):
@@ -98,7 +103,8 @@ def _joint_table(root: ET.Element, source: str) -> tuple[dict[str, tuple[str, st
         lim = j.find("limit")
         if lim is None:
             raise RobotModelError(source, f"joint {name!r} has no <limit>")
-        lo, hi = (_number(_attr(lim, k, source, f"joint {name!r}'s <limit>"), source, f"joint {name!r} limit {k}") for k in ("lower", "upper"))
+        lo, hi = (_number(_attr(lim, k, source, f"joint {name!r}'s <limit>"), source, f"joint {name!r} limit {k}")
+                  for k in ("lower", "upper"))
         vel, eff = (_number(_attr(lim, k, source, f"joint {name!r}'s <limit>"), source, f"joint {name!r} limit {k}", positive=True)
                     for k in ("velocity", "effort"))
         if not lo < hi:
@@ -120,13 +126,14 @@ def _inertias(root: ET.Element, source: str) -> dict[str, LinkInertia]:
         inert = e.find("inertial")
         if inert is None:
             continue
-        link = e.get("name")
+        link = str(e.get("name"))
         mass = inert.find("mass")
         if mass is None:
             raise RobotModelError(source, f"link {link!r}'s <inertial> has no <mass>")
         m = _number(_attr(mass, "value", source, f"link {link!r}'s <mass>"), source, f"link {link!r} mass")
         o = inert.find("origin")
-        com = np.array([_number(x, source, f"link {link!r} inertial origin") for x in (o.get("xyz", "0 0 0") if o is not None else "0 0 0").split()])
+        xyz = o.get("xyz", "0 0 0") if o is not None else "0 0 0"
+        com = np.array([_number(x, source, f"link {link!r} inertial origin") for x in xyz.split()])
         rpy = [_number(x, source, f"link {link!r} inertial rpy") for x in (o.get("rpy", "0 0 0") if o is not None else "0 0 0").split()]
         i = inert.find("inertia")
         if i is None:
@@ -167,7 +174,7 @@ class RobotModel:
             raise RobotModelError(source, f"joint {missing[0]!r} is not a revolute joint with a <limit>")
         lim = np.array([limits[n] for n in self.joint_names])
         self.limits = JointLimits(lim[:, 0], lim[:, 1], lim[:, 2], lim[:, 3])
-        self.link_names: list[str] = [e.get("name") for e in root.findall("link")]
+        self.link_names: list[str] = [str(e.get("name")) for e in root.findall("link")]
         roots = [n for n in self.link_names if n not in parent_of]
         if len(roots) != 1:
             raise RobotModelError(source, f"expected one root link, found {roots}")

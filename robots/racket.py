@@ -295,7 +295,7 @@ def build_racket(spec: RacketSpec) -> RacketModel:
     densities = {k: (spec.handle_mass / vols["handle"] if k == "handle" else density) for k in parts}
     masses = {k: densities[k] * v for k, v in vols.items()}
     coms = {k: np.asarray(m.center_mass, dtype=float) for k, m in parts.items()}
-    com = sum(masses[k] * coms[k] for k in parts) / spec.mass
+    com = np.sum([masses[k] * coms[k] for k in parts], axis=0) / spec.mass
     inertia = np.zeros((3, 3))
     for k, m in parts.items():
         d = coms[k] - com
@@ -303,6 +303,7 @@ def build_racket(spec: RacketSpec) -> RacketModel:
         inertia += densities[k] * np.asarray(m.moment_inertia) + masses[k] * (d @ d * np.eye(3) - np.outer(d, d))
     inertia = (inertia + inertia.T) / 2.0
     mesh = trimesh.util.concatenate(list(parts.values()))
+    assert isinstance(mesh, trimesh.Trimesh)
     return RacketModel(
         spec=spec,
         mesh=mesh,

@@ -10,7 +10,7 @@ roll-pitch-yaw convention, in the world frame.
 
 from __future__ import annotations
 
-from typing import TypeVar
+from typing import Any, TypeVar
 
 import numpy as np
 import torch
@@ -52,17 +52,23 @@ def quat_to_matrix(quat_xyzw: Array) -> Array:
     Raises:
         ValueError: a quaternion has zero norm.
     """
-    is_torch = isinstance(quat_xyzw, torch.Tensor)
-    q = quat_xyzw if is_torch else np.asarray(quat_xyzw, dtype=float)
-    n = (q * q).sum(-1) ** 0.5
-    if bool((n == 0).any()):
+    if isinstance(quat_xyzw, torch.Tensor):
+        n = quat_xyzw.norm(dim=-1, keepdim=True)
+        if bool((n == 0).any()):
+            raise ValueError(f"quaternion {quat_xyzw.tolist()} has zero norm")
+        return torch.stack([torch.stack(r, -1) for r in _quat_rows(*(quat_xyzw / n).unbind(-1))], -2)
+    q = np.asarray(quat_xyzw, dtype=float)
+    m = np.linalg.norm(q, axis=-1, keepdims=True)
+    if bool((m == 0).any()):
         raise ValueError(f"quaternion {q.tolist()} has zero norm")
-    x, y, z, w = (q / n[..., None]).unbind(-1) if is_torch else np.moveaxis(q / n[..., None], -1, 0)
-    rows = [[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+    return np.stack([np.stack(r, -1) for r in _quat_rows(*np.moveaxis(q / m, -1, 0))], -2)
+
+
+def _quat_rows(x: Any, y: Any, z: Any, w: Any) -> list[list[Any]]:
+    """The rotation matrix of a unit quaternion, row by row (numpy or torch components)."""
+    return [[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
             [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
             [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]]
-    stack = torch.stack if is_torch else np.stack
-    return stack([stack(r, -1) for r in rows], -2)
 
 
 def rpy_rate_basis(rpy: torch.Tensor) -> torch.Tensor:

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
@@ -75,7 +76,7 @@ def _clipped_boxes(fig: RobotFigures, link: str, clip_z: float | None):
     return out
 
 
-def build_urdf(fig: RobotFigures, sole_frames: list[str] = (), name: str | None = None) -> str:
+def build_urdf(fig: RobotFigures, sole_frames: Sequence[str] = (), name: str | None = None) -> str:
     """Return URDF XML text for ``fig``.
 
     Args:
