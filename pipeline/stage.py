@@ -83,6 +83,12 @@ class Stage(ABC):
     def run(self, ctx: StageContext, out: ArtefactWriter) -> None:
         """Compute and write the stage's artefact into ``out``."""
 
+    @classmethod
+    def table_rows(cls, art: Artefact) -> list[dict[str, Any]]:
+        """Rows this stage's artefact adds to a sweep's table (``swingopt-aggregate``): flat ``{column: value}``
+        dicts of numbers, strings or booleans, one per case the artefact holds. Default: none."""
+        return []
+
 
 class Hook(ABC):
     """A step after the stages (the HTML report, an aggregation): found through ``swingopt.hooks``.

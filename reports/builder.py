@@ -27,6 +27,7 @@ import jinja2
 import plotly.offline
 
 from swingopt.pipeline import __version__
+from swingopt.pipeline.aggregate import STAGE as AGGREGATE_STAGE
 from swingopt.pipeline.artefacts import Artefact, read_artefact
 from swingopt.pipeline.atomic import atomic_write_text
 from swingopt.pipeline.errors import ArtefactError
@@ -69,10 +70,14 @@ def stage_sort_key(art: Artefact, registry: Registry | None = None) -> tuple[int
     return rank, art.stage, art.path.name
 
 
+FRAMEWORK_RENDERERS = {AGGREGATE_STAGE: "swingopt.reports.sections.aggregate:render_aggregate"}
+"""Renderers of artefacts the framework's tools write (not a stage's): ``swingopt-aggregate``'s table."""
+
+
 def renderer_for(stage: str, registry: Registry | None = None) -> Renderer:
-    """The renderer the stage declares (``Stage.report``), or the generic one."""
+    """The renderer the stage declares (``Stage.report``), a framework artefact's, or the generic one."""
     registry = load_registry() if registry is None else registry
-    spec = registry.stages[stage].report if stage in registry.stages else None
+    spec = registry.stages[stage].report if stage in registry.stages else FRAMEWORK_RENDERERS.get(stage)
     if spec is None:
         return render_generic
     module, _, name = spec.partition(":")
