@@ -133,3 +133,8 @@ def compose(overrides: Sequence[str] = (), registry: Registry | None = None) -> 
 def group_of(cfg: DictConfig | dict[str, Any], group: str) -> Any:
     """A group's plain container from a composed config (fingerprints, provenance)."""
     return OmegaConf.to_container(cfg[group], resolve=True) if isinstance(cfg, DictConfig) else cfg[group]
+
+
+def to_plain(conf: Any) -> dict[str, Any]:
+    """A typed config as plain containers (what provenance records), e.g. for comparing with an artefact's."""
+    return OmegaConf.to_container(OmegaConf.structured(conf), resolve=True)  # type: ignore[return-value]

@@ -16,15 +16,18 @@ opens offline and references no external URL.
 
 from __future__ import annotations
 
+import html
 import importlib
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
+from typing import Any
 
 import jinja2
 import plotly.offline
+import yaml
 
 from swingopt.pipeline import __version__
 from swingopt.pipeline.aggregate import STAGE as AGGREGATE_STAGE
@@ -32,6 +35,7 @@ from swingopt.pipeline.artefacts import Artefact, read_artefact
 from swingopt.pipeline.atomic import atomic_write_text
 from swingopt.pipeline.errors import ArtefactError
 from swingopt.pipeline.registry import Registry, load_registry
+from swingopt.pipeline.runner import differing_keys
 from swingopt.reports.sections import Renderer, Section
 from swingopt.reports.sections.generic import provenance_html, render_generic
 from swingopt.reports.sections.presets import PRESETS_AFTER, render_presets
@@ -128,13 +132,42 @@ def _anchor(stage: str, used: set[str]) -> str:
     return anchor
 
 
-def render_sections(artefacts: list[Artefact], included: Sequence[Artefact] = ()) -> list[RenderedSection]:
+def stale_keys(art: Artefact, run_config: dict[str, Any] | None) -> list[str]:
+    """Config keys whose value in the artefact's provenance differs from the run's (the groups its stage read)."""
+    if run_config is None:
+        return []
+    made = art.provenance.config()
+    return [k for group, value in made.items() for k in differing_keys(value, _group(run_config, group), f"{group}.")]
+
+
+def _group(tree: dict[str, Any], key: str) -> Any:
+    for part in key.split("."):
+        if not isinstance(tree, dict) or part not in tree:
+            return "<absent>"
+        tree = tree[part]
+    return tree
+
+
+def stale_note(keys: list[str], included: bool) -> str:
+    """The banner of a section whose artefact was made under another config than the run's."""
+    if not keys:
+        return ""
+    shown = ", ".join(f"<code>{html.escape(k)}</code>" for k in keys[:8]) + (f" and {len(keys) - 8} more" if len(keys) > 8 else "")
+    what = "Included from another run" if included else "Stale"
+    return (f'<p class="stale"><b>{what}:</b> this artefact was made under other values of {shown} '
+            "than this run's config (.hydra/config.yaml); its figures do not describe this run's settings.</p>")
+
+
+def render_sections(artefacts: list[Artefact], included: Sequence[Artefact] = (), run_config: dict[str, Any] | None = None,
+                    ) -> list[RenderedSection]:
     """Render each artefact with its stage's renderer and attach its provenance.
 
     Args:
         artefacts: the ordered artefacts.
         included: those of ``artefacts`` that come from outside the run folder; their
             sections show the path as given instead of the file name.
+        run_config: the run's config as plain data: every section whose artefact was made under other
+            values of the groups its stage read carries a visible stale note (None: not checked).
 
     Returns:
         One section per artefact, plus the "Offline presets side by side" section after
@@ -145,11 +178,12 @@ def render_sections(artefacts: list[Artefact], included: Sequence[Artefact] = ()
     out = []
     for art in artefacts:
         sec: Section = renderer_for(art.stage)(art)
+        note = stale_note(stale_keys(art, run_config), id(art) in extra)
         out.append(
             RenderedSection(
                 stage=art.stage, title=sec.title, anchor=_anchor(art.stage, used),
                 file=str(art.path) if id(art) in extra else art.path.name,
-                html=sec.html, provenance=provenance_html(art.provenance),
+                html=note + sec.html, provenance=provenance_html(art.provenance),
             )
         )
     comparison = render_presets(artefacts, [s.anchor for s in out], [s.file for s in out])
@@ -190,7 +224,17 @@ def render_html(run_dir: Path, sections: list[RenderedSection], created: str | N
     )
 
 
-def build_report(run_dir: Path, out: Path | None = None, include: Sequence[Path] = ()) -> Path:
+def run_config_of(run_dir: Path) -> dict[str, Any] | None:
+    """The run's composed config as Hydra saved it (``<run_dir>/.hydra/config.yaml``), or None."""
+    path = Path(run_dir) / ".hydra" / "config.yaml"
+    if not path.is_file():
+        return None
+    data = yaml.safe_load(path.read_text())
+    return data if isinstance(data, dict) else None
+
+
+def build_report(run_dir: Path, out: Path | None = None, include: Sequence[Path] = (),
+                 run_config: dict[str, Any] | None = None) -> Path:
     """Build the HTML report of ``run_dir`` and write it atomically.
 
     Args:
@@ -198,6 +242,8 @@ def build_report(run_dir: Path, out: Path | None = None, include: Sequence[Path]
         out: destination file (default: ``run_dir/report.html``).
         include: extra artefact files (e.g. ``runs/ext/offline.mcap`` of another run),
             validated like the run folder's and shown after them within their stage.
+        run_config: the run's config as plain data, for the stale notes (default: the run dir's
+            ``.hydra/config.yaml`` when there is one).
 
     Returns:
         The path written.
@@ -213,7 +259,7 @@ def build_report(run_dir: Path, out: Path | None = None, include: Sequence[Path]
     own = load_artefacts(run_dir)
     extra = load_included(include, own)
     artefacts = sorted(own + extra, key=stage_sort_key)  # stable: the run folder's first on ties
-    sections = render_sections(artefacts, extra)
+    sections = render_sections(artefacts, extra, run_config if run_config is not None else run_config_of(run_dir))
     text = render_html(run_dir.resolve(), sections, included=[a.path for a in extra])
     atomic_write_text(dest, text)
     return dest

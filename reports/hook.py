@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 from swingopt.pipeline.artefacts import read_artefact, read_provenance
+from swingopt.pipeline.config import to_plain
 from swingopt.pipeline.errors import ArtefactError, ConfigError
 from swingopt.pipeline.registry import load_registry
 from swingopt.pipeline.stage import Hook
@@ -50,6 +51,7 @@ class ReportHook(Hook):
         """Build the report; return ``{"report": path}``."""
         if not conf.report.enabled:
             return {}
-        path = build_report(Path(run_dir), Path(run_dir) / conf.report.filename, include=[Path(p) for p in conf.report.include])
+        path = build_report(Path(run_dir), Path(run_dir) / conf.report.filename, include=[Path(p) for p in conf.report.include],
+                            run_config=to_plain(conf))
         log.info("report: %s", path)
         return {"report": str(path)}
