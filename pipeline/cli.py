@@ -77,11 +77,20 @@ def run(cfg: DictConfig, run_dir: Path, registry: Registry | None = None) -> dic
     return summary
 
 
+def _log_to_file_only(line: str) -> None:
+    """The error into the job's log file (cli.log), not onto the console: there it is the one stderr line."""
+    record = log.makeRecord(log.name, logging.ERROR, __file__, 0, line, None, None)
+    for handler in logging.getLogger().handlers + log.handlers:
+        if isinstance(handler, logging.FileHandler):
+            handler.handle(record)
+
+
 def _fail(run_dir: Path, text: str, line: str, multirun: bool, code: int) -> dict[str, Any]:
     with contextlib.suppress(OSError):  # an unwritable run dir is itself the error being reported
         (run_dir / ERROR_FILE).write_text(text)
-    log.error(line)
-    if multirun:
+    _log_to_file_only(line)
+    if multirun:  # the other jobs go on; MultirunStatus lists the failures and sets the exit status at the end
+        print(f"swingopt: job {run_dir.name}: {line}", file=sys.stderr)
         return {"run_dir": str(run_dir), "error": line, "exit_code": code}
     print(f"swingopt: {line}", file=sys.stderr)
     raise SystemExit(code)
