@@ -2,16 +2,33 @@
 
 from __future__ import annotations
 
+import logging
+
 import numpy as np
 import pytest
 import torch
-
 from configs import conf
+
 from swingopt.pipeline.errors import InfeasibleError
+from swingopt.robots.dynamics import zmp
 from swingopt.stages.keypose.stage import solve_key_poses
+from swingopt.stages.offline.families import FAMILIES
+from swingopt.stages.offline.families.collision import Collision
+from swingopt.stages.offline.families.contact import ContactWrench, Torque
+from swingopt.stages.offline.families.sole import Sole
+from swingopt.stages.offline.families.zmp import Zmp
+from swingopt.stages.offline.problem import build_problem
 from swingopt.stages.offline.speed_bound import speed_bound
-from swingopt.stages.offline.stage import build_problem, check_feasible
-from swingopt.stages.offline.verify import verify
+from swingopt.stages.offline.stage import check_feasible
+from swingopt.stages.offline.verify import missing_rows, verify, violation_times
+
+LOG = logging.getLogger("test")
+
+
+def family(prob, cls):
+    """The family of class ``cls`` in ``prob``."""
+    return next(f for f in prob.families if isinstance(f, cls))
+
 
 @pytest.fixture(scope="module")
 def setup(swing_model):
@@ -19,9 +36,25 @@ def setup(swing_model):
     _, soles, solved = solve_key_poses(kp, swing_model)
     keys = np.stack([s.q for s in solved])
     off = conf("offline.grid_rate_hz=5.0").offline
-    prob, tree, pairs = build_problem(swing_model, keys, soles, off)
-    x = prob.restore_soles(prob.warm_start(1.6))
-    return prob, tree, pairs, keys, soles, x
+    prob = build_problem(swing_model, keys, soles, off)
+    x = prob.start(1.6, LOG)
+    return prob, family(prob, Collision).pairs, keys, soles, x
+
+
+def test_registry_builds_the_families_the_config_switches_on(setup, swing_model):
+    """Each family is built from its config keys: off keys give no family, the sole family stays as a soft check."""
+    prob, _, keys, soles, _ = setup
+    assert [f.name for f in prob.families] == ["joint_position", "joint_velocity", "hit_pose", "sole", "zmp", "collision"]
+    assert len({cls.name for cls in FAMILIES}) == len(FAMILIES) == 10
+    off = conf("offline.grid_rate_hz=2.0", "offline.zmp=false", "offline.collision=false", "offline.soles=false",
+               "offline.contact_wrench_mu=0.7").offline
+    p2 = build_problem(swing_model, keys, soles, off)
+    assert [f.name for f in p2.families] == ["joint_position", "joint_velocity", "hit_pose", "sole", "contact_wrench"]
+    sole = family(p2, Sole)
+    assert not sole.in_nlp and not sole.hard and p2.family_of(Sole) is None
+    assert [f.name for f in p2.inequalities(p2.warm_start(1.6))] == ["joint_position", "joint_velocity", "contact_wrench"]
+    # the root velocity rows of offline.soles=false join joint_velocity
+    assert len(p2.linear(p2.warm_start(1.6))[1].values) == len(prob.linear(prob.warm_start(1.6))[1].values) * (33 + 6) // 33
 
 
 def test_boundary_conditions_hold_for_any_coefficients(setup):
@@ -39,7 +72,7 @@ def test_boundary_conditions_hold_for_any_coefficients(setup):
 def test_warm_start_meets_the_hit_pose(setup):
     prob, *_ = setup
     x = prob.warm_start(1.5)
-    assert np.abs(prob.hit_pose(x).values).max() < 1e-10
+    assert np.abs(prob.equalities(x).values).max() < 1e-10
 
 
 def _fd_check(fun, jac, x, cols, h=1e-6, rtol=1e-5, atol=1e-7):
@@ -65,15 +98,17 @@ def test_objective_gradient_matches_finite_differences(setup):
 def test_hit_pose_jacobian_matches_finite_differences(setup):
     prob, *_, x = setup
     rng = np.random.default_rng(2)
-    _fd_check(lambda y: prob.hit_pose(y).values, prob.hit_pose(x).jac, x, list(rng.choice(prob.nz, 10, replace=False)) + [prob.n_x - 1])
+    _fd_check(lambda y: prob.equalities(y).values, prob.equalities(x).jac, x, list(rng.choice(prob.nz, 10, replace=False)) + [prob.n_x - 1])
 
 
-@pytest.mark.parametrize("family", ["sole", "zmp", "collision"])
-def test_per_sample_family_jacobians_match_finite_differences(setup, family):
+@pytest.mark.parametrize("cls", [Sole, Zmp, Collision])
+def test_per_sample_family_jacobians_match_finite_differences(setup, cls):
+    """Each family's exact Jacobian against central differences of its own values-only path (the FD baseline's)."""
     prob, *_, x = setup
-    z, _ = prob.unpack(x)
-    fam = getattr(prob, family)(z)
-    fun = lambda y: getattr(prob, family)(prob.unpack(y)[0]).values  # noqa: E731
+    f = family(prob, cls)
+    fam = f.rows(x)
+    np.testing.assert_array_equal(f.values(x), fam.values)  # the two paths are one formula
+    fun = f.values
     rng = np.random.default_rng(3)
     # columns of the root, a leg, the racket arm
     names = prob.km.dof_names
@@ -98,17 +133,19 @@ def test_linear_families_are_exact(setup):
     assert vel.values[row] == pytest.approx(prob.km.limits.velocity[j] - (p[1, 6 + j] - p[0, 6 + j]) / h, abs=1e-12)
 
 
-def test_infeasible_zmp_margin_names_the_family(setup):
-    prob, _, pairs, *_ = setup
+def test_infeasible_zmp_margin_names_the_family(setup, swing_model):
+    prob, _, keys, soles, _ = setup
     with pytest.raises(InfeasibleError, match="'zmp'.*offline.zmp_margin_m.*inradius"):
-        check_feasible(prob, conf("offline.zmp_margin_m=0.5").offline, pairs)
+        check_feasible(build_problem(swing_model, keys, soles, conf("offline.grid_rate_hz=2.0", "offline.zmp_margin_m=0.5").offline))
+    with pytest.raises(InfeasibleError, match="'zmp'.*offline.zmp_margin_m.*initial key pose is at rest"):
+        check_feasible(build_problem(swing_model, keys, soles, conf("offline.grid_rate_hz=2.0", "offline.zmp_margin_m=0.09").offline))
     with pytest.raises(InfeasibleError, match="'collision'.*offline.collision_margin_m"):
-        check_feasible(prob, conf("offline.collision_margin_m=0.5").offline, pairs)
-    check_feasible(prob, conf().offline, pairs)  # the composed paper preset is feasible
+        check_feasible(build_problem(swing_model, keys, soles, conf("offline.grid_rate_hz=2.0", "offline.collision_margin_m=0.5").offline))
+    check_feasible(prob)  # the composed paper preset is feasible
 
 
 def test_speed_bound_is_an_upper_bound(swing_model, setup):
-    prob, _, _, keys, soles, _ = setup
+    prob, _, keys, soles, _ = setup
     frames = [s.frame for s in soles.values()]
     b = speed_bound(swing_model, keys[1], frames)
     km = swing_model.kinematics
@@ -129,11 +166,9 @@ def test_speed_bound_is_an_upper_bound(swing_model, setup):
 
 
 def test_verification_detects_sole_drift_of_the_raw_warm_start(setup):
-    prob, tree, pairs, *_ = setup
-    from swingopt.robots.dynamics import zmp
-
+    prob, *_ = setup
     raw = prob.warm_start(1.6)
-    margins = {m.name: m for m in verify(prob, raw, 200.0, zmp_fn=lambda q, qd, qdd: zmp(tree, q, qd, qdd), capsule_fn=pairs)}
+    margins = {m.name: m for m in verify(prob.families, prob.dense_swing(raw, 200.0))}
     assert not margins["sole_position"].ok and margins["sole_position"].worst_margin < -1e-3
     assert margins["joint_velocity"].ok
     assert margins["hit_pose"].ok
@@ -143,12 +178,9 @@ def test_zmp_of_a_swing_with_fixed_soles_matches_pybullet(swing_model, setup, tm
     """The robot driven kinematically along a swing (soles held by Eq. 11): our ZMP vs PyBullet's inverse dynamics."""
     from test_dynamics import _BulletZmp
 
-    from swingopt.robots.dynamics import zmp
-    from swingopt.stages.offline.verify import dense_samples
-
-    prob, tree, *_, x = setup
-    s = dense_samples(prob, x, 50.0)
-    ours = zmp(tree, s.q, s.qd, s.qdd).numpy()
+    prob, *_, x = setup
+    s = prob.dense_swing(x, 50.0)
+    ours = zmp(prob.tree, s.q, s.qd, s.qdd).numpy()
     bullet = _BulletZmp(swing_model, tmp_path)
     try:
         ref = np.array([bullet.wrench_and_zmp(s.q[k].numpy(), s.qd[k].numpy(), s.qdd[k].numpy())[2] for k in range(len(s.t))])
@@ -162,11 +194,14 @@ def test_zmp_of_a_swing_with_fixed_soles_matches_pybullet(swing_model, setup, tm
 
 def test_closed_form_sole_jacobian_equals_autograd(setup):
     """The closed-form sole Jacobian (inverse left Jacobian of SO(3)) equals reverse-mode autograd."""
+    from swingopt.stages.offline.families.base import per_sample_jacobian
+
     prob, *_, x = setup
+    sole = family(prob, Sole)
     z, _ = prob.unpack(x)
     z = z + 0.01  # away from the restored point: non-trivial rotation residuals
-    auto_val, auto_jac = prob._per_sample(prob._sole_residual, z, (0,))
-    val, jac = prob._sole_residual_and_jacobian(z)
+    auto_val, auto_jac = per_sample_jacobian(prob, lambda q, qd, qdd: sole.residual(q), z, (0,), "sole")
+    val, jac = sole.residual_and_jacobian(z, "sole")
     assert float(val[:, 3:6].abs().max()) > 1e-3
     assert torch.allclose(val, auto_val, atol=1e-14)
     assert torch.allclose(jac, auto_jac, atol=1e-12)
@@ -190,18 +225,21 @@ def test_closed_form_collision_jacobian_equals_autograd(swing_model, setup):
 
 
 def test_extended_families_jacobians_match_finite_differences(swing_model, setup):
-    from swingopt.stages.offline.stage import build_problem
-
-    prob0, *_, keys, soles, x = setup
-    prob, tree, _ = build_problem(swing_model, keys, soles, conf("offline.grid_rate_hz=2.0", "offline.torque_limit_fraction=0.8", "offline.friction_mu=0.5", "offline.yaw_moment=true", "offline.contact_wrench_mu=0.7").offline)
-    assert set(prob.extra_families) == {"torque", "friction", "yaw_moment", "contact_wrench"}
-    x = prob.restore_soles(prob.warm_start(1.6))
+    _, _, keys, soles, x = setup
+    off = conf("offline.grid_rate_hz=2.0", "offline.torque_limit_fraction=0.8", "offline.friction_mu=0.5", "offline.yaw_moment=true",
+               "offline.contact_wrench_mu=0.7", "offline.torque_screen=null").offline
+    prob = build_problem(swing_model, keys, soles, off)
+    extra = [f for f in prob.families if f.name in ("torque", "friction", "yaw_moment", "contact_wrench")]
+    assert [f.name for f in extra] == ["torque", "friction", "yaw_moment", "contact_wrench"]
+    x = prob.start(1.6, LOG)
+    tree = prob.tree
     names = prob.km.dof_names
     rng = np.random.default_rng(6)
-    for fam in prob.extra_families:
-        jac = prob.extra(prob.unpack(x)[0], fam).jac
-        cols = [j * prob.K + k for k in (2, 4, names.index("RLEG_JOINT5"), names.index("RARM_JOINT1")) for j in rng.choice(prob.elim.n_free, 1)]
-        _fd_check(lambda y: prob.extra(prob.unpack(y)[0], fam).values, jac, x, cols, h=1e-6, rtol=1e-4, atol=1e-4)
+    for fam in extra:
+        jac = fam.rows(x).jac
+        dofs = (2, 4, names.index("RLEG_JOINT5"), names.index("RARM_JOINT1"))
+        cols = [j * prob.K + k for k in dofs for j in rng.choice(prob.elim.n_free, 1)]
+        _fd_check(fam.values, jac, x, cols, h=1e-6, rtol=1e-4, atol=1e-4)
     # the cone row is a lower bound of the smallest face margin, within s log(n_faces)
     from swingopt.robots import contact
     from swingopt.robots.wrench_cone import SOFTNESS_N, ContactWrenchCone
@@ -209,75 +247,68 @@ def test_extended_families_jacobians_match_finite_differences(swing_model, setup
     cone = ContactWrenchCone.of(soles, {side: swing_model.desc.soles[side] for side in soles}, 0.7)
     with torch.no_grad():
         exact = cone.margins(*contact.ground_wrench(tree, *prob.grid_state(prob.unpack(x)[0]))).min(1).values.numpy()
-    soft = prob.extra(prob.unpack(x)[0], "contact_wrench").values * float(tree.total_mass) * 9.80665
+    soft = family(prob, ContactWrench).rows(x).values * float(tree.total_mass) * 9.80665
     assert np.all(soft <= exact + 1e-9) and np.all(soft >= exact - SOFTNESS_N * np.log(len(cone.faces)))
 
 
 def test_refining_one_family_adds_rows_only_to_it_with_exact_jacobians(swing_model, setup):
     """The exchange step adds times to one family's grid: its rows grow, the others stay, FD still holds."""
-    _, _, _, keys, soles, x = setup
-    prob, tree, pairs = build_problem(swing_model, keys, soles, conf("offline.grid_rate_hz=5.0").offline)
-    z, _ = prob.unpack(x)
+    _, _, keys, soles, x = setup
+    prob = build_problem(swing_model, keys, soles, conf("offline.grid_rate_hz=5.0").offline)
+    zf = family(prob, Zmp)
     before = {f.name: len(f.values) for f in prob.inequalities(x)}
     added = prob.refine_grid([0.33, 1.27, 1.27, 2.0], "zmp")  # 2.0 is on the 5 Hz grid already
     assert added == 2
     after = {f.name: len(f.values) for f in prob.inequalities(x)}
-    n_edges = len(prob.edge_normals)
+    n_edges = len(zf.offsets)
     assert after["zmp"] == before["zmp"] + 2 * n_edges
     assert {k: v for k, v in after.items() if k != "zmp"} == {k: v for k, v in before.items() if k != "zmp"}
-    fam = prob.zmp(z)
+    fam = zf.rows(x)
     assert set(np.round(fam.times, 6)) >= {0.33, 1.27}
     assert len(prob.inequality_values(x)) == sum(after.values())
     rng = np.random.default_rng(5)
     names = prob.km.dof_names
     cols = [j * prob.K + names.index(n) for n in ("RLEG_JOINT3", "RARM_JOINT2") for j in rng.choice(prob.elim.n_free, 2, replace=False)]
-    _fd_check(lambda y: prob.zmp(prob.unpack(y)[0]).values, fam.jac, x, cols, rtol=1e-4, atol=1e-6)
+    _fd_check(zf.values, fam.jac, x, cols, rtol=1e-4, atol=1e-6)
     assert prob.grid_size() == len(prob.grid) + 2
 
 
 def test_violation_times_name_the_family_and_the_worst_times(setup):
     """The raw warm start drifts the soles: the exchange step finds sole times, none outside [0, t_f]."""
-    prob, tree, pairs, *_ = setup
-    from swingopt.robots.dynamics import zmp
-    from swingopt.stages.offline.verify import violation_times
-
-    found = violation_times(prob, prob.warm_start(1.6), 200.0, zmp_fn=lambda q, qd, qdd: zmp(tree, q, qd, qdd), capsule_fn=pairs, max_new=5)
+    prob, *_ = setup
+    found = violation_times(prob.families, prob.dense_swing(prob.warm_start(1.6), 200.0), 0.5, max_new=5)
     assert "sole" in found and 1 <= len(found["sole"]) <= 5
     assert all(0.0 <= t <= prob.spline.duration for v in found.values() for t in v)
 
 
 def test_torque_rows_screened_at_the_warm_start_and_added_where_violated(swing_model, setup):
     """Torque rows start with the joints loaded at the warm start; the dense check names every other violated joint."""
-    import logging
-
-    from swingopt.stages.offline.stage import screen_torque_rows
-    from swingopt.stages.offline.verify import violated_rows
-
     *_, keys, soles, _ = setup
     off = conf("offline.grid_rate_hz=2.0", "offline.torque_limit_fraction=0.8", "offline.torque_screen=0.25").offline
-    prob, _, _ = build_problem(swing_model, keys, soles, off)
-    x = prob.restore_soles(prob.warm_start(1.6))
-    fn, labels = prob.extra_families["torque"]
+    prob = build_problem(swing_model, keys, soles, off)
+    torque = family(prob, Torque)
+    x = prob.warm_start(1.6)
+    x = family(prob, Sole).start(x, LOG)
     limit = 0.8 * np.asarray(prob.km.limits.effort, float)
     with torch.no_grad():
-        use = ((limit - fn(*prob.grid_state(prob.unpack(x)[0])).numpy()) / limit).max(0)
-    screen_torque_rows(prob, x, off, logging.getLogger("test"))
-    rows = prob.active_rows["torque"]
-    assert 0 < len(rows) < len(labels)
+        use = ((limit - torque.margin(*prob.grid_state(prob.unpack(x)[0])).numpy()) / limit).max(0)
+    assert torque.start(x, LOG) is x
+    rows = torque.active_rows
+    assert 0 < len(rows) < len(torque.labels)
     assert set(rows.tolist()) == set(np.flatnonzero(use >= 0.25).tolist())
-    fam = prob.extra(prob.unpack(x)[0], "torque")
-    assert len(fam.values) == len(rows) * len(prob.grid) and fam.labels[: len(rows)] == [labels[i] for i in rows]
+    fam = torque.rows(x)
+    assert len(fam.values) == len(rows) * len(prob.grid) and fam.labels[: len(rows)] == [torque.labels[i] for i in rows]
     # a limit of 2 % of the peak torque: every joint left out that exceeds it on the dense grid is named
-    off2 = conf("offline.grid_rate_hz=2.0", "offline.torque_limit_fraction=0.02").offline
-    prob2, _, _ = build_problem(swing_model, keys, soles, off2)
-    prob2.active_rows["torque"] = np.array([0])
-    s = __import__("swingopt.stages.offline.verify", fromlist=["x"]).dense_samples(prob2, x, 100.0)
+    prob2 = build_problem(swing_model, keys, soles, conf("offline.grid_rate_hz=2.0", "offline.torque_limit_fraction=0.02").offline)
+    t2 = family(prob2, Torque)
+    t2.active_rows = np.array([0])
+    s = prob2.dense_swing(x, 100.0)
     with torch.no_grad():
-        dense = prob2.extra_families["torque"][0](s.q, s.qd, s.qdd).numpy().min(0)
-    from swingopt.stages.offline.verify import EXTRA_TOL
-
-    expected = sorted(set(np.flatnonzero(dense < -0.5 * EXTRA_TOL["torque"]).tolist()) - {0})
-    assert violated_rows(prob2, x, 100.0) == {"torque": expected} and len(expected) > 5
+        dense = t2.margin(s.q, s.qd, s.qdd).numpy().min(0)
+    expected = sorted(set(np.flatnonzero(dense < -0.5 * t2.tolerance).tolist()) - {0})
+    assert missing_rows(prob2.families, s, 0.5) == {"torque": expected} and len(expected) > 5
+    assert t2.add_rows(expected[:2]) == [t2.labels[i] for i in expected[:2]]
+    assert t2.active_rows.tolist() == [0, *expected[:2]]
 
 
 def test_structural_pattern_covers_every_collision_jacobian_entry(setup):
@@ -286,7 +317,7 @@ def test_structural_pattern_covers_every_collision_jacobian_entry(setup):
     prob, *_, x = setup
     fams = prob.inequalities(x)
     mask = prob.structural_pattern(fams)
-    nonlinear = [f for f in fams if f.name not in ("joint_position", "joint_velocity")]
+    nonlinear = [f for f in fams if not f.linear]
     assert mask.shape == (sum(len(f.values) for f in nonlinear), prob.n_x)
     start = sum(len(f.values) for f in nonlinear[: [f.name for f in nonlinear].index("collision")])
     coll = next(f for f in nonlinear if f.name == "collision")
@@ -296,16 +327,17 @@ def test_structural_pattern_covers_every_collision_jacobian_entry(setup):
     for _ in range(3):
         xp = x + 0.05 * rng.standard_normal(prob.n_x)
         xp[-1] = x[-1]
-        jac = prob.collision(prob.unpack(xp)[0]).jac
+        jac = family(prob, Collision).rows(xp).jac
         assert not np.any((jac != 0) & ~rows)
 
 
 def test_extra_collision_pairs_join_the_family(swing_model, setup):
     """offline.extra_collision_pairs adds pairs to robot.yaml's (a repeated pair, in either order, is kept once)."""
-    _, _, _, keys, soles, x = setup
-    extra = [["RACKET", "LARM_LINK6"], ["LARM_LINK6", "RACKET"], ["RARM_LINK5", "CHEST_LINK2"]]
-    prob, _, pairs = build_problem(swing_model, keys, soles, conf("offline.grid_rate_hz=2.0", "offline.extra_collision_pairs=[[RACKET,LARM_LINK6],[LARM_LINK6,RACKET],[RARM_LINK5,CHEST_LINK2]]").offline)
+    _, _, keys, soles, x = setup
+    prob = build_problem(swing_model, keys, soles, conf("offline.grid_rate_hz=2.0",
+                         "offline.extra_collision_pairs=[[RACKET,LARM_LINK6],[LARM_LINK6,RACKET],[RARM_LINK5,CHEST_LINK2]]").offline)
+    pairs = family(prob, Collision).pairs
     base = [f"{a}-{b}" for a, b in swing_model.desc.collision_pairs]
     assert pairs.names == base + ["RACKET-LARM_LINK6"]
-    fam = prob.collision(prob.unpack(x)[0])
+    fam = family(prob, Collision).rows(x)
     assert len(fam.values) == len(prob.family_grid("collision")[0]) * (len(base) + 1)

@@ -1,21 +1,53 @@
-"""The offline stage end to end on a small problem: solve, verify at 1 kHz, artefact, report, failure paths."""
+"""The offline stage end to end on a small problem: solve, verify at 1 kHz, typed artefact, report, failure paths.
+
+The small problem (:data:`SMALL`) is also the regression problem of issue 11: its speed at t_h and t_h
+are pinned to the values the code gave before the constraint families became objects.
+"""
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
+from configs import conf
 from conftest import swingopt_cmd
 
-from swingopt.pipeline.artefacts import read_artefact
-from swingopt.pipeline.errors import EXIT_CODE
+from swingopt.pipeline.artefacts import ArtefactWriter, read_artefact
+from swingopt.pipeline.errors import EXIT_CODE, SolverError
+from swingopt.pipeline.stage import StageContext
+from swingopt.stages.keypose.messages import SupportPolygon
+from swingopt.stages.offline.artefact import swing_figures, write_offline
+from swingopt.stages.offline.backends import get_backend
+from swingopt.stages.offline.backends.common import Backend, SolveResult
+from swingopt.stages.offline.exchange import Solution, solve_with_exchange
+from swingopt.stages.offline.messages import (
+    MARGINS_TOPIC,
+    SAMPLES_TOPIC,
+    SOLVER_TOPIC,
+    SPLINE_TOPIC,
+    SUMMARY_TOPIC,
+    SUPPORT_TOPIC,
+    BSplineMessage,
+    ConstraintMargins,
+    OfflineSummary,
+    SolverLog,
+    SwingSample,
+)
+from swingopt.stages.offline.problem import build_problem
+from swingopt.stages.offline.stage import accept, load_inputs, verify_swing
 
 SMALL = (
     "stages=[offline]", "offline.n_ctrl=11", "offline.grid_rate_hz=10", "offline.sole_band_m=1e-3", "offline.sole_band_rad=2e-3",
     "offline.band_schedule=[]", "offline.max_sole_drift_m=5e-3", "offline.max_sole_drift_rad=1e-2", "offline.refinements=3",
     "offline.sample_rate_hz=100", "offline.render=false", "keypose.render=false",
 )
+SPEED_AT_HIT_M_S = 10.363710996197431
+HIT_TIME_S = 1.2478125433484937
+"""The small problem's optimum before the refactor into family objects (commit c598b84, this machine)."""
+LOG = logging.getLogger("test")
 
 
 @pytest.fixture(scope="module")
@@ -28,51 +60,138 @@ def small_run(tmp_path_factory) -> Path:
     return run
 
 
+@pytest.mark.slow
+def test_small_problem_gives_the_speed_of_before_the_refactor(small_run):
+    """Issue 11 "same results": the NLP rows are bit-identical, so IPOPT and SNOPT take the same path."""
+    summary = read_artefact(small_run / "offline.mcap").read_first(SUMMARY_TOPIC, OfflineSummary)
+    assert summary.speed_at_hit_m_s == pytest.approx(SPEED_AT_HIT_M_S, rel=1e-6)
+    assert summary.hit_time_s == pytest.approx(HIT_TIME_S, rel=1e-6)
+
+
+@pytest.mark.slow
 def test_offline_artefact_holds_spline_samples_margins_and_solver_log(small_run):
     art = read_artefact(small_run / "offline.mcap", expected_stage="offline")
-    spline = art.first("/offline/spline")
-    assert spline["n_ctrl"] == 11 and spline["degree"] == 5 and len(spline["dof_names"]) == 39
-    assert np.array(spline["control_points"]).shape == (11, 39)
-    assert art.channels["/offline/samples"].message_count == 261  # 100 Hz over 2.6 s, both ends
-    margins = art.first("/offline/margins")
-    assert margins["grid_rate_hz"] == 1000.0
-    names = {f["name"] for f in margins["families"]}
-    assert {"joint_position", "joint_velocity", "hit_pose", "sole_position", "sole_rotation", "zmp", "collision"} <= names
-    assert all(f["ok"] for f in margins["families"] if f["hard"])
-    solver = art.first("/offline/solver")
-    assert solver["solver"] == "casadi_ipopt" and solver["refine_solver"] == "snopt"
-    assert solver["n_jac"] > 0 and solver["wall_time_s"] > 0 and solver["iterations"] > 0
-    summary = art.first("/offline/summary")
-    assert 0.6 <= summary["hit_time_s"] <= 2.0
-    assert 0 < summary["speed_at_hit_m_s"] <= summary["speed_bound_m_s"]
-    assert summary["peak_speed_m_s"] >= summary["speed_at_hit_m_s"] - 1e-9
+    spline = art.read_first(SPLINE_TOPIC, BSplineMessage)
+    assert spline.n_ctrl == 11 and spline.degree == 5 and len(spline.dof_names) == 39
+    assert np.array(spline.control_points).shape == (11, 39)
+    assert len(art.read(SAMPLES_TOPIC, SwingSample)) == 261  # 100 Hz over 2.6 s, both ends
+    margins = art.read_first(MARGINS_TOPIC, ConstraintMargins)
+    assert margins.grid_rate_hz == 1000.0
+    names = [f.name for f in margins.families]
+    assert names == ["joint_position", "joint_velocity", "hit_pose", "sole_position", "sole_rotation", "zmp", "collision"]
+    assert all(f.ok for f in margins.families if f.hard)
+    solver = art.read_first(SOLVER_TOPIC, SolverLog)
+    assert solver.solver == "casadi_ipopt" and solver.refine_solver == "snopt"
+    assert [r.solver for r in solver.runs] == ["casadi_ipopt", "snopt", "snopt", "snopt"]
+    assert solver.success and solver.warnings == [] and solver.status == solver.runs[-1].status
+    assert solver.n_jac > 0 and solver.wall_time_s > 0 and solver.iterations > 0
+    summary = art.read_first(SUMMARY_TOPIC, OfflineSummary)
+    assert 0 < summary.speed_at_hit_m_s <= summary.speed_bound_m_s
+    assert summary.peak_speed_m_s >= summary.speed_at_hit_m_s - 1e-9
+    keypose = read_artefact(small_run / "keypose.mcap").read_first("/keypose/support", SupportPolygon)
+    assert art.read_first(SUPPORT_TOPIC, SupportPolygon) == keypose
 
 
+@pytest.mark.slow
 def test_samples_are_consistent_with_the_spline(small_run):
     """The dense samples equal the stored spline evaluated independently with SciPy."""
     from scipy.interpolate import BSpline
 
     art = read_artefact(small_run / "offline.mcap")
-    spline = art.first("/offline/spline")
-    curve = BSpline(np.array(spline["knots"]), np.array(spline["control_points"]), spline["degree"])
-    msgs = [m for _, m in art.messages("/offline/samples")]
+    spline = art.read_first(SPLINE_TOPIC, BSplineMessage)
+    curve = BSpline(np.array(spline.knots), np.array(spline.control_points), spline.degree)
+    msgs = [m for _, m in art.read(SAMPLES_TOPIC, SwingSample)]
     for m in msgs[::37]:
-        np.testing.assert_allclose(m["q"], curve(m["t"]), atol=1e-9)
-        np.testing.assert_allclose(m["qd"], curve.derivative(1)(m["t"]), atol=1e-7)
+        np.testing.assert_allclose(m.q, curve(m.t), atol=1e-9)
+        np.testing.assert_allclose(m.qd, curve.derivative(1)(m.t), atol=1e-7)
     # velocity limits hold on the samples (Eq. 12 by the convex hull property)
-    qd = np.array([m["qd"] for m in msgs])[:, 6:]
-    assert np.all(np.abs(qd) <= np.array(spline["velocity_limits_rad_s"]) + 1e-9)
+    qd = np.array([m.qd for m in msgs])[:, 6:]
+    assert np.all(np.abs(qd) <= np.array(spline.velocity_limits_rad_s) + 1e-9)
 
 
+@pytest.mark.slow
 def test_report_has_the_offline_section(small_run):
     html = (small_run / "report.html").read_text()
     assert "Offline swing optimisation (paper preset)" in html
-    assert "1.596" in html and "14.6" in html
+    assert 'class="note malformed"' not in html
+    speed = read_artefact(small_run / "offline.mcap").read_first(SUMMARY_TOPIC, OfflineSummary).speed_at_hit_m_s
+    assert f"<td>{speed:.2f}</td>" in html or f">{speed:.2f}<" in html
 
 
+@pytest.mark.slow
 def test_progress_is_logged(small_run):
     log = (small_run / "cli.log").read_text()
     assert "offline: band 1/1" in log and "verification on a 1000 Hz grid" in log and "kinematic bound" in log
+    assert "refinement 1: " in log and "(snopt)" in log
+
+
+def _solved(small_run: Path):
+    """The small run's problem (rebuilt from its config) and its solution x, read back from the artefact."""
+    off = conf(*SMALL[1:]).offline
+    ctx = StageContext(conf(*SMALL[1:]), small_run, {"keypose": small_run / "keypose.mcap"}, LOG)
+    inputs = load_inputs(ctx)
+    prob = build_problem(inputs.model, inputs.key_poses, inputs.soles, off)
+    spline = read_artefact(small_run / "offline.mcap").read_first(SPLINE_TOPIC, BSplineMessage)
+    return prob, prob.pack(torch.tensor(spline.control_points, dtype=torch.float64), spline.hit_time_s), off, inputs
+
+
+@pytest.mark.slow
+def test_failed_solve_with_passing_margins_is_written_with_its_status(small_run, tmp_path, caplog):
+    """Decision: a solve that reports no success but whose swing passes the 1 kHz check is written, with
+    success = false, its solver's status and a warning (in the log and in /offline/solver)."""
+    prob, x, off, inputs = _solved(small_run)
+    margins = verify_swing(prob, x, off, LOG)
+    assert all(m.ok for m in margins if m.hard)
+    line = "refinement 3: snopt ended with status 'SNOPT info 32 (major iteration limit)' (no success); continuing from its point"
+    solution = Solution(x, [SolveResult("casadi_ipopt", x, True, "IPOPT (casadi) Solve_Succeeded", 62, 1.0),
+                            SolveResult("snopt", x, False, "SNOPT info 32 (major iteration limit)", 300, 1.0)], [line])
+    with caplog.at_level(logging.WARNING, logger="test"):
+        accept(solution, margins, off.verify_rate_hz, LOG)
+    assert "1 of 2 solves reported no success" in caplog.text
+    path = tmp_path / "offline.mcap"
+    with ArtefactWriter(path, "offline") as out:
+        write_offline(out, off, prob, solution, margins, swing_figures(prob, x, [s.frame for s in inputs.soles.values()], 50.0),
+                      inputs.support, inputs.urdf)
+        out.set_provenance(read_artefact(small_run / "offline.mcap").provenance)
+    log = read_artefact(path).read_first(SOLVER_TOPIC, SolverLog)
+    assert (log.success, log.status, log.warnings) == (False, "SNOPT info 32 (major iteration limit)", [line])
+    assert [(r.solver, r.success) for r in log.runs] == [("casadi_ipopt", True), ("snopt", False)]
+
+
+@pytest.mark.slow
+def test_failed_margins_name_the_last_solver_and_its_own_status(small_run):
+    """Main IPOPT and the SLSQP re-solves capped at 2 iterations: the error pairs slsqp with SLSQP's status (issue 12:
+    the log paired the main solver's name with the refine solver's status), and lists every failed solve."""
+    prob, _, _, _ = _solved(small_run)
+    off = conf(*SMALL[1:], "offline.max_iterations=2", "offline.refinements=1").offline
+    solution = solve_with_exchange(prob, off, LOG, get_backend("casadi_ipopt"), get_backend("slsqp"))
+    assert [(r.solver, r.success) for r in solution.results] == [("casadi_ipopt", False), ("slsqp", False)]
+    with pytest.raises(SolverError) as ei:
+        accept(solution, verify_swing(prob, solution.x, off, LOG), off.verify_rate_hz, LOG)
+    assert ei.value.solver == "slsqp" and ei.value.status == solution.results[-1].status == "Iteration limit reached"
+    assert str(ei.value).startswith("solver slsqp ended with status 'Iteration limit reached': hard constraint")
+    assert "casadi_ipopt ended with status 'IPOPT (casadi) Maximum_Iterations_Exceeded'" in str(ei.value)
+
+
+class RaisingBackend(Backend):
+    """A backend whose solver library fails with its own exception (as a crashed linear solver would)."""
+
+    name = "raising"
+
+    def solve(self, problem, x0, options, warm=None) -> SolveResult:
+        raise RuntimeError("MUMPS returned INFO(1) = -9: out of memory")
+
+
+def test_a_backend_that_raises_is_one_error_naming_it(swing_model):
+    from swingopt.stages.keypose.stage import solve_key_poses
+
+    _, soles, solved = solve_key_poses(conf().keypose, swing_model)
+    off = conf(*SMALL[1:], "offline.collision=false").offline
+    prob = build_problem(swing_model, np.stack([s.q for s in solved]), soles, off)
+    with pytest.raises(SolverError) as ei:
+        solve_with_exchange(prob, off, LOG, RaisingBackend(), RaisingBackend())
+    assert (ei.value.solver, ei.value.status) == ("raising", "raised RuntimeError")
+    assert str(ei.value) == "solver raising ended with status 'raised RuntimeError': band 1/1: MUMPS returned INFO(1) = -9: out of memory"
 
 
 def test_infeasible_margin_exits_nonzero_naming_the_family(tmp_path):
@@ -83,10 +202,14 @@ def test_infeasible_margin_exits_nonzero_naming_the_family(tmp_path):
     assert not (run / "offline.mcap").exists()
 
 
+@pytest.mark.slow
 def test_unmet_constraint_fails_with_the_margin_table(tmp_path):
-    """Too few iterations: the 1 kHz verification finds violated hard constraints and the stage fails with its table."""
+    """Too few iterations: the 1 kHz verification finds violated hard constraints and the stage fails with its table,
+    naming the solver that ran last (SLSQP) with its own status."""
     run = tmp_path / "run"
-    proc = swingopt_cmd(f"hydra.run.dir={run}", *SMALL, "offline.max_iterations=2", "offline.refinements=0", "offline.solver=slsqp", cwd=tmp_path)
+    proc = swingopt_cmd(f"hydra.run.dir={run}", *SMALL, "offline.max_iterations=2", "offline.refinements=0", "offline.solver=slsqp",
+                        cwd=tmp_path)
     assert proc.returncode == EXIT_CODE, proc.stderr[-2000:]
-    assert "hard constraint" in proc.stderr and "family" in proc.stderr and "worst margin" in proc.stderr
+    assert "solver slsqp ended with status 'Iteration limit reached': hard constraint" in proc.stderr
+    assert "family" in proc.stderr and "worst margin" in proc.stderr and " NO " in proc.stderr
     assert not (run / "offline.mcap").exists()

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 from swingopt.pipeline.errors import ConfigError
 from swingopt.pipeline.schema import choice, flag, free, integer, number, numbers, text
-from swingopt.stages.offline.backends_registry import backend_names
+from swingopt.stages.offline.backends import backend_names
 
 
 @dataclass
@@ -40,7 +40,8 @@ class OfflineConf:
     torque_screen: float | None = number(ge=0.0, le=1.0, nullable=True, doc="torque rows start for joints above this fraction of the limit")
     friction_mu: float | None = number(gt=0.0, le=2.0, nullable=True, doc="beyond the paper: friction cone of each sole")
     yaw_moment: bool = flag("beyond the paper: |yaw moment of each sole| <= mu f_z rho (needs friction_mu)")
-    contact_wrench_mu: float | None = number(gt=0.0, le=2.0, nullable=True, doc="beyond the paper: the soles' contact wrench cone at this mu")
+    contact_wrench_mu: float | None = number(gt=0.0, le=2.0, nullable=True,
+                                             doc="beyond the paper: the soles' contact wrench cone at this mu")
     solver: str = text(doc="main NLP solver (docs/solver_choice.md)")
     refine_solver: str = text(doc="solver of the exchange re-solves")
     max_iterations: int = integer(ge=1, le=100000, doc="iterations per solve")

@@ -53,19 +53,20 @@ class SwingSample:
     com: list[float] = field(metadata=doc("centre of mass [m]"))
 
 
-@dataclass
-class FamilyMarginMessage:
-    """Worst margin of one constraint family on the dense grid (>= -tolerance passes)."""
+@dataclass(frozen=True)
+class FamilyMargin:
+    """Worst margin of one constraint family on the dense grid (>= -tolerance passes): what
+    :func:`~swingopt.stages.offline.verify.verify` returns and ``/offline/margins`` holds."""
 
-    name: str
-    quantity: str
-    worst_margin: float
+    name: str = field(metadata=doc("family (joint_position, sole_position, zmp, ...)"))
+    quantity: str = field(metadata=doc("what the margin measures"))
+    worst_margin: float = field(metadata=doc("smallest margin over the dense grid and the family's rows [unit]"))
     unit: str
-    tolerance: float
-    where: str
-    time_s: float | None
-    ok: bool
-    hard: bool
+    tolerance: float = field(metadata=doc("allowed violation [unit]"))
+    where: str = field(metadata=doc("row (joint, sole, edge, pair) of the worst margin"))
+    time_s: float | None = field(metadata=doc("time of the worst margin [s]"))
+    ok: bool = field(metadata=doc("worst_margin >= -tolerance"))
+    hard: bool = field(metadata=doc("a failure fails the stage"))
 
 
 @message("swingopt.ConstraintMargins")
@@ -74,16 +75,18 @@ class ConstraintMargins:
     """Every constraint family checked on the dense verification grid."""
 
     grid_rate_hz: float
-    families: list[FamilyMarginMessage]
+    families: list[FamilyMargin]
 
 
 @dataclass
 class SolverRun:
     """One solve (a band or an exchange round)."""
 
-    iterations: int
+    iterations: int = field(metadata=doc("-1: the backend did not report them"))
     status: str
     wall_time_s: float
+    solver: str = field(metadata=doc("the backend of this solve (offline.solver or offline.refine_solver)"))
+    success: bool = field(metadata=doc("the backend's own success flag"))
 
 
 @message("swingopt.SolverLog")
@@ -91,9 +94,9 @@ class SolverRun:
 class SolverLog:
     """What the NLP solvers did."""
 
-    solver: str
-    status: str
-    success: bool
+    solver: str = field(metadata=doc("main solver (offline.solver)"))
+    status: str = field(metadata=doc("status of the last solve (its solver: runs[-1].solver)"))
+    success: bool = field(metadata=doc("every solve reported success (a failed one: see warnings)"))
     iterations: int
     wall_time_s: float
     n_fun: int
@@ -104,6 +107,7 @@ class SolverLog:
     runs: list[SolverRun]
     grid_size: int
     refine_solver: str
+    warnings: list[str] = field(metadata=doc("solves that did not report success (the swing passed the dense check)"))
 
 
 @message("swingopt.OfflineSummary")

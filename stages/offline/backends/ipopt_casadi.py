@@ -1,0 +1,161 @@
+"""IPOPT (interior point, L-BFGS Hessian, MUMPS) through CasADi's ``nlpsol`` with Python callbacks: backend
+``casadi_ipopt``, the default (docs/solver_choice.md). It supports a warm start from a previous solve's
+primal-dual point."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+import casadi as ca
+import numpy as np
+from scipy.sparse import csc_matrix
+
+from swingopt.stages.offline.backends.common import Backend, SolveOptions, SolveResult, WarmStart
+from swingopt.stages.offline.backends.sparse import SparseNLP, key_id
+from swingopt.stages.offline.problem import SwingProblem
+
+IPOPT_WARM_START = {"warm_start_init_point": "yes", "mu_init": 1e-6, "warm_start_bound_push": 1e-9,
+                    "warm_start_slack_bound_push": 1e-9, "warm_start_mult_bound_push": 1e-9}
+"""IPOPT options for a re-solve that starts from the previous solve's primal and dual point."""
+
+
+class _Jacobian(ca.Callback):
+    """The Jacobian callback of :func:`casadi_function`: fn(x)[1] on the pattern ``sp``."""
+
+    def __init__(self, name: str, opts: dict, fn: Callable, n: int, m: int, sp, mask_t: np.ndarray) -> None:
+        ca.Callback.__init__(self)
+        self.fn, self.n, self.m, self.sp, self.mask_t = fn, n, m, sp, mask_t
+        self.construct(name, opts)
+
+    def get_n_in(self):
+        return 2
+
+    def get_n_out(self):
+        return 1
+
+    def get_sparsity_in(self, i):
+        return ca.Sparsity.dense(self.n, 1) if i == 0 else ca.Sparsity.dense(self.m, 1)
+
+    def get_sparsity_out(self, i):
+        return self.sp
+
+    def eval(self, arg):
+        _, j = self.fn(np.asarray(arg[0], float).reshape(-1))
+        return [ca.DM(self.sp, j.T[self.mask_t])]
+
+
+class _Function(ca.Callback):
+    """A ``casadi.Callback`` x (n,) -> fn(x)[0] (m,) whose Jacobian is fn(x)[1] on a sparsity pattern."""
+
+    def __init__(self, name: str, fn: Callable, n: int, m: int, mask: np.ndarray) -> None:
+        ca.Callback.__init__(self)
+        pat = csc_matrix(mask.astype(float))
+        pat.sort_indices()
+        self.sp = ca.Sparsity(m, n, pat.indptr.tolist(), pat.indices.tolist())
+        self.fn, self.n, self.m, self.mask_t = fn, n, m, mask.T  # CCS order of J = row-major order of J^T
+        self.construct(name, {})
+
+    def get_n_in(self):
+        return 1
+
+    def get_n_out(self):
+        return 1
+
+    def get_sparsity_in(self, i):
+        return ca.Sparsity.dense(self.n, 1)
+
+    def get_sparsity_out(self, i):
+        return ca.Sparsity.dense(self.m, 1)
+
+    def eval(self, arg):
+        v, _ = self.fn(np.asarray(arg[0], float).reshape(-1))
+        return [ca.DM(v)]
+
+    def has_jacobian(self):
+        return True
+
+    def has_jac_sparsity(self, oind, iind):
+        return True
+
+    def get_jac_sparsity(self, oind, iind, symmetric):
+        return self.sp
+
+    def get_jacobian(self, jname, inames, onames, opts):
+        self._jac = _Jacobian(jname, opts, self.fn, self.n, self.m, self.sp, self.mask_t)  # keep a reference: casadi does not own it
+        return self._jac
+
+
+class CasadiIpoptBackend(Backend):
+    """``tolerance`` sets ``tol`` and ``constr_viol_tol`` (``tol``: ``optimality_tolerance`` where given).
+
+    ``warm``: a previous solve's point on another grid. Its multipliers are mapped onto this
+    problem's rows by key (rows new to this grid start at 0) and IPOPT starts from them
+    (:data:`IPOPT_WARM_START`: ``warm_start_init_point``, small ``mu_init``).
+    """
+
+    name = "casadi_ipopt"
+    supports_warm_start = True
+
+    def solve(self, problem: SwingProblem, x0: np.ndarray, options: SolveOptions, warm: WarmStart | None = None) -> SolveResult:
+        t0 = time.perf_counter()
+        nlp = SparseNLP(problem, x0, options.progress_every)
+        graph, callbacks = self._graph(nlp)
+        solver = ca.nlpsol("swing", "ipopt", graph, self._options(options, warm))
+        sol = solver(**self._arguments(nlp, x0, warm))
+        del callbacks  # held until here: casadi does not own Python callbacks
+        wall = time.perf_counter() - t0
+        stats = solver.stats()
+        x = np.asarray(sol["x"], float).reshape(-1)
+        nlp.report(x, "final")
+        point = WarmStart(nlp.row_keys, np.asarray(sol["lam_g"], float).reshape(-1), np.asarray(sol["lam_x"], float).reshape(-1))
+        return SolveResult(self.name, x, bool(stats["success"]), f"IPOPT (casadi) {stats['return_status']}", int(stats["iter_count"]),
+                           wall, nlp.n_fun, nlp.cache.n_jac, nlp.fun_time, nlp.cache.jac_time, nlp.history, point)
+
+    @staticmethod
+    def _graph(nlp: SparseNLP) -> tuple[dict, tuple[_Function, _Function]]:
+        """{x, f, g}: the callbacks (equalities and nonlinear rows, objective) and the linear block; and the callbacks."""
+        n = nlp.problem.n_x
+        n_eq, n_in = nlp.eq_mask.shape[0], len(nlp.in_keep)
+
+        def nonlinear(x):
+            ve, je = nlp.eq_values(x)
+            if not n_in:
+                return ve, je
+            vi, ji = nlp.in_values(x)
+            return np.r_[ve, vi], np.vstack([je, ji])
+
+        g_nl = _Function("g_nl", nonlinear, n, n_eq + n_in, np.vstack([nlp.eq_mask, nlp.in_mask]) if n_in else nlp.eq_mask)
+        f_cb = _Function("f", nlp.cost, n, 1, np.ones((1, n), bool))
+        a = nlp.a_lin.tocsc()
+        a.sort_indices()
+        a_dm = ca.DM(ca.Sparsity(a.shape[0], n, a.indptr.tolist(), a.indices.tolist()), a.data)
+        xs = ca.MX.sym("x", n)
+        return {"x": xs, "f": f_cb(xs), "g": ca.vertcat(g_nl(xs), ca.mtimes(a_dm, xs))}, (g_nl, f_cb)
+
+    @staticmethod
+    def _options(options: SolveOptions, warm: WarmStart | None) -> dict:
+        ipopt = {**(IPOPT_WARM_START if warm is not None else {})}
+        if options.optimality_tolerance is not None:
+            ipopt["tol"] = float(options.optimality_tolerance)
+        return {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.tol": options.tolerance,
+                "ipopt.constr_viol_tol": options.tolerance, "ipopt.acceptable_tol": 10 * options.tolerance,
+                "ipopt.max_iter": int(options.max_iterations), "ipopt.hessian_approximation": "limited-memory",
+                "ipopt.linear_solver": "mumps", **{f"ipopt.{k}": v for k, v in ipopt.items()}}
+
+    @staticmethod
+    def _arguments(nlp: SparseNLP, x0: np.ndarray, warm: WarmStart | None) -> dict:
+        n = nlp.problem.n_x
+        n_eq, n_in = nlp.eq_mask.shape[0], len(nlp.in_keep)
+        lbx, ubx = np.full(n, -np.inf), np.full(n, np.inf)
+        lbx[-1], ubx[-1] = nlp.t_bounds
+        args = {"x0": np.asarray(x0, float), "lbx": lbx, "ubx": ubx, "lbg": np.r_[np.zeros(n_eq + n_in), nlp.lin_lo],
+                "ubg": np.r_[np.zeros(n_eq), nlp.in_hi, nlp.lin_hi]}
+        if warm is not None:
+            old = dict(zip(map(key_id, warm.keys), warm.lam_g))
+            args["lam_g0"] = np.array([old.get(key_id(k), 0.0) for k in nlp.row_keys])
+            args["lam_x0"] = np.asarray(warm.lam_x, float)
+        return args
+
+
+BACKEND = CasadiIpoptBackend()

@@ -1,0 +1,128 @@
+"""Solving the swing NLP: warm start, the band schedule, then the exchange loop of a semi-infinite program.
+
+1. Warm start (:meth:`SwingProblem.start`): the minimum-jerk spline through the key poses, then
+   each family's start (the soles restored by Gauss-Newton, the torque rows screened).
+2. One solve per band of ``offline.band_schedule`` looser than ``offline.sole_band_m``, then at
+   the configured band (``offline.solver``).
+3. Exchange (``offline.refinements`` rounds at most): the dense check (``offline.verify_rate_hz``)
+   finds, per family, the times where its margin uses more than ``offline.refine_trigger`` of its
+   tolerance and the rows left out but violated; they join that family's grid / rows and
+   ``offline.refine_solver`` re-solves from the current point (warm-started from the previous
+   primal-dual point where the backend supports it).
+
+Failed solves (decision, docs/offline.md "Failed solves"): a backend that raises is a
+:class:`~swingopt.pipeline.errors.SolverError` naming it (exit 2, no artefact). A solve that
+reports no success is logged as a warning with its own backend's name and status, and the loop
+goes on from its point; the stage then decides on the dense check (:func:`solution_warnings`).
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from swingopt.pipeline.errors import SolverError, SwingoptError
+from swingopt.stages.offline.backends.common import Backend, SolveOptions, SolveResult
+from swingopt.stages.offline.families.sole import Sole
+from swingopt.stages.offline.problem import SwingProblem
+from swingopt.stages.offline.verify import missing_rows, violation_times
+
+PROGRESS_EVERY = 10
+"""Log the solver's progress every this many iterations / evaluations."""
+
+
+@dataclass
+class Solution:
+    """The solves of one swing.
+
+    Attributes:
+        x: (n_x,) the final point.
+        results: every solve in order (bands, then exchange rounds).
+        warnings: one line per solve that did not report success.
+    """
+
+    x: np.ndarray
+    results: list[SolveResult] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
+
+    @property
+    def last(self) -> SolveResult:
+        """The final solve (its backend's name pairs with its status)."""
+        return self.results[-1]
+
+
+def run_backend(backend: Backend, problem: SwingProblem, options: SolveOptions, solution: Solution, log: logging.Logger,
+                what: str, warm: bool = False) -> np.ndarray:
+    """One solve from ``solution.x`` (``warm``: and from the last solve's primal-dual point, where the backend
+    supports it), recorded in ``solution``; returns its point.
+
+    Raises:
+        SolverError: the backend raised (naming it and the exception).
+    """
+    point = solution.last.warm_start if warm and backend.supports_warm_start and solution.results else None
+    try:
+        res = backend.solve(problem, solution.x, options, point)
+    except SwingoptError:
+        raise
+    except Exception as e:  # a solver library's own error: one line naming the backend, not a traceback
+        raise SolverError(backend.name, f"raised {type(e).__name__}", f"{what}: {e}") from e
+    solution.results.append(res)
+    if not res.success:
+        line = f"{what}: {res.solver} ended with status '{res.status}' (no success); continuing from its point"
+        solution.warnings.append(line)
+        log.warning("offline: %s", line)
+    return res.x
+
+
+def solve_bands(problem: SwingProblem, off, log: logging.Logger, backend: Backend, solution: Solution) -> None:
+    """The main solves: each band of ``offline.band_schedule`` looser than ``offline.sole_band_m``, then that band."""
+    sole = problem.family_of(Sole)
+    bands = [b for b in off.band_schedule if b > off.sole_band_m] + [off.sole_band_m] if sole is not None else [off.sole_band_m]
+    options = SolveOptions(off.max_iterations, off.tolerance, off.optimality_tolerance, PROGRESS_EVERY)
+    for k, band in enumerate(bands, 1):
+        if sole is not None:
+            sole.set_band(band)
+            log.info("offline: band %d/%d: soles within %.1e m / %.1e rad (%s)", k, len(bands), band, sole.sole_band_rad, backend.name)
+        else:
+            log.warning("offline: the sole constraint (Eq. 11) is OFF (offline.soles=false): the feet may move (%s)", backend.name)
+        solution.x = run_backend(backend, problem, options, solution, log, f"band {k}/{len(bands)}")
+        res = solution.last
+        log.info("offline: band %d/%d: %s, %d iterations, %d evaluations, %.1f s", k, len(bands), res.status, res.iterations, res.n_jac,
+                 res.wall_time_s)
+
+
+def exchange_round(problem: SwingProblem, off, log: logging.Logger, backend: Backend, solution: Solution, r: int) -> bool:
+    """One exchange round (``r`` from 1): add the dense check's violation times and rows, re-solve.
+    Returns False when the dense check found nothing to add."""
+    swing = problem.dense_swing(solution.x, off.verify_rate_hz)
+    found = violation_times(problem.families, swing, off.refine_trigger)
+    rows = missing_rows(problem.families, swing, off.refine_trigger)
+    if not found and not rows:
+        return False
+    added = {fam: problem.refine_grid(times, fam) for fam, times in found.items()}
+    by_name = {f.name: f for f in problem.families}
+    for name, new in rows.items():
+        log.info("offline: refinement %d: %s rows added where the %.0f Hz check found violations: %s", r, name, off.verify_rate_hz,
+                 ", ".join(by_name[name].add_rows(new)))
+    log.info("offline: refinement %d: the %.0f Hz check found violations; grid times added per family: %s (%d distinct times now)",
+             r, off.verify_rate_hz, ", ".join(f"{k} +{v}" for k, v in added.items()) or "none", problem.grid_size())
+    # feasibility one decade tighter than the main solve: SNOPT's is relative to the row scale, and the 1 kHz check
+    # holds the hit pose (Eq. 10) to 1e-6 absolute; optimality stays at refine_optimality_tolerance
+    options = SolveOptions(off.max_iterations, 0.1 * off.tolerance, off.refine_optimality_tolerance, PROGRESS_EVERY)
+    solution.x = run_backend(backend, problem, options, solution, log, f"refinement {r}", warm=True)
+    res = solution.last
+    log.info("offline: refinement %d: %s, %d iterations, %d evaluations, %.1f s (%s)", r, res.status, res.iterations, res.n_jac,
+             res.wall_time_s, res.solver)
+    return True
+
+
+def solve_with_exchange(problem: SwingProblem, off, log: logging.Logger, main: Backend, refine: Backend) -> Solution:
+    """Warm start, the band schedule with ``main``, then at most ``offline.refinements`` exchange rounds with ``refine``."""
+    solution = Solution(problem.start(off.hit_time_init_s, log))
+    solve_bands(problem, off, log, main, solution)
+    for r in range(1, off.refinements + 1):
+        if not exchange_round(problem, off, log, refine, solution, r):
+            break
+    return solution

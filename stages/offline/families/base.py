@@ -1,0 +1,255 @@
+"""The constraint-family contract: one object per family holds everything about it.
+
+A family (``zmp``, ``collision``, ...) is defined once, as a subclass of :class:`Family`:
+
+* its NLP rows and their exact Jacobian (:meth:`Family.rows`), and the same values without
+  derivatives (:meth:`Family.values`, for the finite-difference baseline);
+* its dense (1 kHz) margin on a :class:`DenseSwing` (:meth:`Family.margins`), with the
+  verification tolerance, unit and the label / time of the worst row;
+* its exchange trigger (:meth:`Family.exchange_margin`: where a time should join its grid;
+  :meth:`Family.missing_rows`: rows left out of the NLP but violated);
+* the checks it can make before solving (:meth:`Family.check_feasible`) and what it does to
+  the warm start (:meth:`Family.start`).
+
+The NLP (:class:`~swingopt.stages.offline.problem.SwingProblem`), the exchange loop
+(:mod:`~swingopt.stages.offline.exchange`), the verification (:mod:`~swingopt.stages.offline.verify`)
+and the finite-difference baseline (``benchmarks/offline_opt.py``) all call these methods;
+none of them names a family. The registry (:mod:`swingopt.stages.offline.families`) builds
+the families the ``offline`` config switches on.
+"""
+
+from __future__ import annotations
+
+import logging
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, ClassVar
+
+import numpy as np
+import torch
+
+from swingopt.stages.offline.messages import FamilyMargin
+
+if TYPE_CHECKING:
+    from swingopt.robots.dynamics import RigidBodyTree
+    from swingopt.robots.loader import SwingModel
+    from swingopt.robots.support import SolePose, SupportPolygon
+    from swingopt.stages.offline.problem import SwingProblem
+
+DT = torch.float64
+
+EQUALITY, LINEAR, INEQUALITY = "equality", "linear", "inequality"
+"""Kinds of family: ``c(x) = 0``; ``A x + b >= 0`` (constant rows); ``c(x) >= 0`` on a time grid."""
+
+
+@dataclass
+class FamilyEval:
+    """Values (>= 0 satisfied for inequalities, = 0 for equalities) and Jacobian of one family's NLP rows.
+
+    Attributes:
+        name: family name.
+        values: (n,) row values.
+        jac: (n, n_x) Jacobian w.r.t. x.
+        times: (n,) grid time of each row [s] (nan for rows without a time).
+        labels: (n,) what each row constrains (joint, sole axis, edge ...).
+        linear: the rows are linear in x (``jac`` is constant).
+    """
+
+    name: str
+    values: np.ndarray
+    jac: np.ndarray
+    times: np.ndarray
+    labels: list[str] = field(default_factory=list)
+    linear: bool = False
+
+
+@dataclass(frozen=True)
+class DenseSwing:
+    """A swing on a dense time grid, the input of every family's margin.
+
+    Attributes:
+        t: (T,) times [s].
+        q, qd, qdd: (T, K) theta, theta', theta'' [m, rad, /s, /s^2].
+        hit_time_s: t_h [s].
+        q_hit: (K,) theta(t_h).
+    """
+
+    t: torch.Tensor
+    q: torch.Tensor
+    qd: torch.Tensor
+    qdd: torch.Tensor
+    hit_time_s: float
+    q_hit: torch.Tensor
+
+
+@dataclass(frozen=True)
+class BuildContext:
+    """What a family may be built from.
+
+    Attributes:
+        problem: the NLP (spline, elimination and grids; its families are added after).
+        off: the ``offline`` config group.
+        model: the swing model (kinematics, URDF, robot description).
+        tree: the rigid-body tree (full dynamics).
+        soles: the fixed sole poses by side (``left``, ``right``).
+        polygon: the support polygon of the soles.
+    """
+
+    problem: SwingProblem
+    off: Any
+    model: SwingModel
+    tree: RigidBodyTree
+    soles: dict[str, SolePose]
+    polygon: SupportPolygon
+
+
+class Family(ABC):
+    """One constraint family: NLP rows, dense margin, tolerance, exchange trigger.
+
+    A family declares itself in its class statement, e.g.
+    ``class Zmp(Family, name="zmp", unit="m", quantity="..."):``.
+
+    Class attributes:
+        name: the family's name (NLP rows, margins, grids and reports use it).
+        kind: :data:`EQUALITY`, :data:`LINEAR` or :data:`INEQUALITY` (the default).
+        unit: unit of the margin.
+        quantity: what the margin measures.
+
+    Attributes:
+        problem: the NLP the family belongs to.
+        tolerance: allowed violation of the dense margin (``worst >= -tolerance`` passes).
+        in_nlp: the family has rows in the NLP (False: only checked, e.g. the soles with
+            ``offline.soles=false``).
+        hard: a failed dense check fails the stage.
+    """
+
+    name: ClassVar[str]
+    kind: ClassVar[str] = INEQUALITY
+    unit: ClassVar[str] = ""
+    quantity: ClassVar[str] = ""
+
+    def __init_subclass__(cls, name: str = "", kind: str = "", unit: str = "", quantity: str = "", **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        for attr, value in (("name", name), ("kind", kind), ("unit", unit), ("quantity", quantity)):
+            if value:
+                setattr(cls, attr, value)
+
+    def __init__(self, problem: SwingProblem, tolerance: float, in_nlp: bool = True, hard: bool = True) -> None:
+        self.problem, self.tolerance, self.in_nlp, self.hard = problem, tolerance, in_nlp, hard
+
+    @classmethod
+    @abstractmethod
+    def build(cls, ctx: BuildContext) -> Family | None:
+        """The family as the config sets it up, or None when the config switches it off."""
+
+    @property
+    def active(self) -> bool:
+        """The family contributes rows to the NLP now."""
+        return self.in_nlp
+
+    # ------------------------------------------------------------------ NLP
+    @abstractmethod
+    def rows(self, x: np.ndarray) -> FamilyEval:
+        """The NLP rows at x and their exact Jacobian."""
+
+    @abstractmethod
+    def values(self, x: np.ndarray) -> np.ndarray:
+        """The values of :meth:`rows` (same order) without any derivative."""
+
+    def structural_mask(self, evaluated: FamilyEval) -> np.ndarray | None:
+        """(n_rows, n_x) Jacobian entries that can be non-zero although sampled Jacobians show zeros (None: none)."""
+        return None
+
+    # ------------------------------------------------------------------ dense check
+    @abstractmethod
+    def margins(self, swing: DenseSwing) -> list[FamilyMargin]:
+        """The worst dense-grid margin(s) of the family (one per checked quantity)."""
+
+    def exchange_margin(self, swing: DenseSwing, trigger: float) -> np.ndarray | None:
+        """(T,) margin of the exchange step: negative where the dense-grid margin uses more than ``trigger``
+        times the tolerance, so that the time should join the family's grid (None: the family does not refine)."""
+        return None
+
+    def missing_rows(self, swing: DenseSwing, trigger: float) -> list[int]:
+        """Rows left out of the NLP that the dense grid finds violated by more than ``trigger`` x tolerance."""
+        return []
+
+    def add_rows(self, rows: list[int]) -> list[str]:
+        """Add rows (indices given by :meth:`missing_rows`) to the NLP; returns their labels."""
+        raise NotImplementedError(f"family {self.name!r} has all its rows in the NLP")
+
+    # ------------------------------------------------------------------ before solving
+    def check_feasible(self) -> None:  # noqa: B027 - optional hook
+        """Raise :class:`~swingopt.pipeline.errors.InfeasibleError` when no swing can meet the family."""
+
+    def start(self, x: np.ndarray, log: logging.Logger) -> np.ndarray:
+        """Adjust the warm start (or the family's rows) before the first solve; returns the start."""
+        return x
+
+    def set_band(self, band_m: float) -> None:  # noqa: B027 - optional hook
+        """Take one band of ``offline.band_schedule`` (only families with a band use it)."""
+
+
+def worst_margin(family: Family, values: np.ndarray, labels: list[str], times: np.ndarray, *, name: str | None = None,
+                 quantity: str | None = None, unit: str | None = None) -> FamilyMargin:
+    """The smallest entry of ``values`` (T, r) as a :class:`FamilyMargin` with its row label and time
+    (``name``, ``quantity``, ``unit``: for a family that reports several margins)."""
+    v = np.asarray(values)
+    i, j = np.unravel_index(int(np.argmin(v)), v.shape)
+    worst = float(v[i, j])
+    return FamilyMargin(name or family.name, quantity or family.quantity, worst, unit or family.unit, family.tolerance, labels[j],
+                        float(times[i]), worst >= -family.tolerance, family.hard)
+
+
+def local_worst(t: np.ndarray, margin: np.ndarray, max_new: int) -> np.ndarray:
+    """Times of the local minima of ``margin`` (T,) where it is negative, the ``max_new`` worst, sorted."""
+    bad = margin < 0
+    last = len(t) - 1
+    picks = [i for i in range(len(t)) if bad[i] and (i == 0 or margin[i] <= margin[i - 1]) and (i == last or margin[i] <= margin[i + 1])]
+    picks = sorted(picks, key=lambda i: margin[i])[:max_new]
+    return t[sorted(picks)]
+
+
+def per_sample_jacobian(problem: SwingProblem, fn: Callable, z: torch.Tensor, orders: tuple[int, ...],
+                        family: str | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+    """Values (T, r) and Jacobian (T, r, n_x) of a per-sample function of (q, q', q'') on a family's grid.
+
+    A per-sample function depends on the state at one grid time only, so one backward pass per
+    output row over the whole grid gives every per-sample gradient, chained through the constant
+    basis matrices: d c(t) / d Z = sum_o dc/dq^(o)(t) B_o(t) N.
+    """
+    _, basis_n, _ = problem.family_grid(family)
+    states = [s.detach().requires_grad_(o in orders) for o, s in enumerate(problem.grid_state(z, family))]
+    out = fn(*states)  # (T, r)
+    t, r = out.shape
+    jac = torch.zeros(t, r, problem.elim.n_free, problem.K, dtype=DT)
+    inputs = [states[o] for o in orders]
+    for j in range(r):
+        grads = torch.autograd.grad(out[:, j].sum(), inputs, retain_graph=j < r - 1)
+        for o, g in zip(orders, grads):
+            jac[:, j] += torch.einsum("tk,ti->tik", g, basis_n[o])
+    full = torch.zeros(t, r, problem.n_x, dtype=DT)
+    full[:, :, : problem.nz] = jac.reshape(t, r, -1)
+    return out.detach(), full
+
+
+def chain_configuration(problem: SwingProblem, gq: torch.Tensor, family: str | None) -> torch.Tensor:
+    """Jacobian (T, r, n_x) w.r.t. x of per-sample rows whose Jacobian w.r.t. q on ``family``'s grid is ``gq`` (T, r, K)."""
+    _, basis_n, _ = problem.family_grid(family)
+    t_, r_ = gq.shape[:2]
+    full = torch.zeros(t_, r_, problem.n_x, dtype=DT)
+    full[:, :, : problem.nz] = torch.einsum("trk,ti->trik", gq, basis_n[0]).reshape(t_, r_, -1)
+    return full
+
+
+def grid_eval(family: Family, values: torch.Tensor, jac: torch.Tensor, labels: list[str]) -> FamilyEval:
+    """A :class:`FamilyEval` of per-sample rows (T, r) on ``family``'s grid, row-major in (time, row)."""
+    t = family.problem.family_grid(family.name)[0].numpy()
+    return FamilyEval(family.name, values.reshape(-1).numpy(), jac.reshape(-1, family.problem.n_x).numpy(),
+                      np.repeat(t, values.shape[1]), list(labels) * len(t))
+
+
+def configuration_rows(family: Family, values: torch.Tensor, gq: torch.Tensor, labels: list[str]) -> FamilyEval:
+    """:func:`grid_eval` of per-sample rows (T, r) of q alone, with Jacobian ``gq`` (T, r, K) w.r.t. q."""
+    return grid_eval(family, values, chain_configuration(family.problem, gq, family.name), labels)
