@@ -1,7 +1,8 @@
 """Synthetic ``offline.mcap`` artefacts for report tests (made-up but plausible numbers, real format).
 
 :func:`write_offline_artefact` writes every channel and attachment of the offline
-artefact schema: a bell-shaped racket normal speed peaking just after t_h, arm
+artefact schema, as the stage's typed messages (:mod:`swingopt.stages.offline.messages`):
+a bell-shaped racket normal speed peaking just after t_h, arm
 joint velocities that approach (but stay within) their limits around t_h, a ZMP
 path inside the double-support polygon, a constraint-margin record, a solver log
 and a snapshot strip PNG drawn with Pillow.
@@ -23,6 +24,23 @@ from PIL import Image, ImageDraw
 from report_fixtures import JOINT_NAMES, ROOT_DOFS, SEC, provenance
 
 from swingopt.pipeline.artefacts import ArtefactWriter
+from swingopt.stages.keypose.messages import SoleOnFloor, SupportPolygon
+from swingopt.stages.offline.messages import (
+    CHANNELS,
+    MARGINS_TOPIC,
+    SAMPLES_TOPIC,
+    SOLVER_TOPIC,
+    SPLINE_TOPIC,
+    SUMMARY_TOPIC,
+    SUPPORT_TOPIC,
+    BSplineMessage,
+    ConstraintMargins,
+    FamilyMargin,
+    OfflineSummary,
+    SolverLog,
+    SolverRun,
+    SwingSample,
+)
 
 DOF_NAMES: list[str] = ROOT_DOFS + JOINT_NAMES
 DURATION_S = 2.6
@@ -135,13 +153,14 @@ def expected_summary(preset: str = "paper") -> dict:
         "speed_bound_m_s": p["bound_m_s"],
         "speed_ratio_to_bound": at_hit / p["bound_m_s"],
         "binding_at_hit": ["joint_velocity:RARM_JOINT4", "joint_position:RARM_JOINT3"],
+        "bound_saturated": ["RARM_JOINT4"],
         "paper": {"hit_time_s": 1.596, "peak_speed_m_s": 14.6},
         "settings": {"degree": DEGREE, "n_ctrl": N_CTRL, "duration_s": DURATION_S, "grid_rate_hz": 1000.0,
                      "solver": "SLSQP", "free_hit_time": True, "preset": preset},
     }
 
 
-def _solver_log(p: dict[str, float], final_speed: float) -> dict:
+def _solver_log(p: dict[str, float], final_speed: float) -> SolverLog:
     n_it = int(p["iterations"])
     history = []
     for i in range(n_it + 1):
@@ -150,23 +169,23 @@ def _solver_log(p: dict[str, float], final_speed: float) -> dict:
         viol = 10.0 ** (-1.0 - 8.0 * i / n_it)
         history.append([i, -speed, speed, viol])
     history[0][3] = 0.35
-    return {"solver": "SLSQP (scipy)", "status": "Optimization terminated successfully", "success": True,
-            "iterations": n_it, "wall_time_s": p["wall_time_s"], "n_fun": n_it + 9, "n_jac": n_it + 1,
-            "fun_time_s": round(0.31 * p["wall_time_s"], 3), "jac_time_s": round(0.58 * p["wall_time_s"], 3),
-            "history": history}
+    status = "Optimization terminated successfully"
+    return SolverLog(solver="SLSQP (scipy)", status=status, success=True, iterations=n_it, wall_time_s=p["wall_time_s"],
+                     n_fun=n_it + 9, n_jac=n_it + 1, fun_time_s=round(0.31 * p["wall_time_s"], 3),
+                     jac_time_s=round(0.58 * p["wall_time_s"], 3), history=history,
+                     runs=[SolverRun(n_it, status, p["wall_time_s"], "slsqp", True)], grid_size=53, refine_solver="slsqp", warnings=[])
 
 
-def _margins(violated: Sequence[str], families: Sequence[str] | None = None) -> dict:
-    fams = []
+def _margins(violated: Sequence[str], families: Sequence[str] | None = None) -> ConstraintMargins:
+    fams: list[FamilyMargin] = []
     for name, quantity, unit, margin, where, hard in MARGIN_FAMILIES:
         if families is not None and name not in families:
             continue
         bad = name in violated
         m = VIOLATED_MARGIN if bad else margin
-        fams.append({"name": name, "quantity": quantity, "worst_margin": m, "unit": unit, "tolerance": 1e-6,
-                     "where": where, "time_s": None if name.startswith("sole") else 1.58 - 0.01 * len(fams),
-                     "ok": not bad and m >= -1e-6, "hard": hard})
-    return {"grid_rate_hz": 1000.0, "families": fams}
+        fams.append(FamilyMargin(name, quantity, m, unit, 1e-6, where, None if name.startswith("sole") else 1.58 - 0.01 * len(fams),
+                                 not bad and m >= -1e-6, hard))
+    return ConstraintMargins(1000.0, fams)
 
 
 def _sole_corners(cx: float, cy: float) -> list[list[float]]:
@@ -202,32 +221,23 @@ def write_offline_artefact(path: Path, preset: str = "paper", violated: Sequence
     left, right = _sole_corners(0.0, 0.12), _sole_corners(0.02, -0.12)
     hull = [right[0], right[1], left[2], left[3]]
     with ArtefactWriter(path, "offline") as w:
-        for topic, schema in (("/offline/spline", "swingopt.BSpline"), ("/offline/samples", "swingopt.SwingSample"),
-                              ("/offline/margins", "swingopt.ConstraintMargins"),
-                              ("/offline/solver", "swingopt.SolverLog"),
-                              ("/offline/summary", "swingopt.OfflineSummary"),
-                              ("/offline/support", "swingopt.SupportPolygon")):
-            w.add_channel(topic, schema, {"type": "object"})
-        w.write("/offline/spline", {
-            "dof_names": DOF_NAMES, "degree": DEGREE, "n_ctrl": N_CTRL, "knots": knots,
-            "control_points": ctrl.tolist(), "hit_time_s": p["hit_time_s"], "duration_s": DURATION_S,
-            "root_convention": "root xyz in world [m], then roll-pitch-yaw [rad]",
-            "velocity_limits_rad_s": vlim, "lower_rad": [-2.0] * n_j, "upper_rad": [2.0] * n_j,
-        }, 0)
+        for topic, cls in CHANNELS.items():
+            w.add_channel(topic, cls)
+        w.write(SPLINE_TOPIC, BSplineMessage(
+            dof_names=DOF_NAMES, degree=DEGREE, n_ctrl=N_CTRL, knots=knots, control_points=ctrl.tolist(), hit_time_s=p["hit_time_s"],
+            duration_s=DURATION_S, root_convention="root xyz in world [m], then roll-pitch-yaw [rad]",
+            velocity_limits_rad_s=vlim, lower_rad=[-2.0] * n_j, upper_rad=[2.0] * n_j,
+        ), 0)
         for i, t in enumerate(s["t"]):
-            w.write("/offline/samples", {
-                "t": float(t), "q": s["q"][i], "qd": s["qd"][i], "qdd": s["qdd"][i],
-                "sweet_spot": s["sweet"][i], "sweet_spot_velocity": s["sweet_v"][i],
-                "normal_speed": float(s["speed"][i]), "zmp": s["zmp"][i], "com": s["com"][i],
-            }, int(round(float(t) * SEC)))
-        w.write("/offline/margins", _margins(violated, families), 0)
-        w.write("/offline/solver", _solver_log(p, summary["speed_at_hit_m_s"]), 0)
-        w.write("/offline/summary", summary, 0)
-        w.write("/offline/support", {
-            "left_sole": {"xyz": [0.0, 0.12, 0.0], "yaw_rad": 0.0, "corners_xy": left},
-            "right_sole": {"xyz": [0.02, -0.12, 0.0], "yaw_rad": 0.0, "corners_xy": right},
-            "hull_xy": hull,
-        }, 0)
+            w.write(SAMPLES_TOPIC, SwingSample(
+                t=float(t), q=s["q"][i], qd=s["qd"][i], qdd=s["qdd"][i], sweet_spot=s["sweet"][i], sweet_spot_velocity=s["sweet_v"][i],
+                normal_speed=float(s["speed"][i]), zmp=s["zmp"][i], com=s["com"][i],
+            ), int(round(float(t) * SEC)))
+        w.write(MARGINS_TOPIC, _margins(violated, families), 0)
+        w.write(SOLVER_TOPIC, _solver_log(p, summary["speed_at_hit_m_s"]), 0)
+        w.write(SUMMARY_TOPIC, OfflineSummary(**summary), 0)
+        support = SupportPolygon(SoleOnFloor([0.0, 0.12, 0.0], 0.0, left), SoleOnFloor([0.02, -0.12, 0.0], 0.0, right), hull)
+        w.write(SUPPORT_TOPIC, support, 0)
         w.attach("robot.urdf", b"<robot name='jaxon_test'/>", "application/xml")
         if with_strip:
             w.attach("swing_strip.png", _strip_png(), "image/png")

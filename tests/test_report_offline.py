@@ -23,6 +23,7 @@ from test_report_browser import _rendered_plots, _run_chromium
 
 from swingopt.pipeline.artefacts import ArtefactWriter, read_artefact
 from swingopt.reports import builder, figures
+from swingopt.stages.offline.messages import SAMPLES_TOPIC, SOLVER_TOPIC, SPLINE_TOPIC, BSplineMessage
 from swingopt.stages.offline.report import STAGE, render_offline
 
 FIGURE_MARK = 'class="plotly-graph-div"'
@@ -201,18 +202,23 @@ def test_missing_strip_and_malformed_channel_leave_the_rest(tmp_path: Path) -> N
     sec = render_offline(art)
     assert "no <code>swing_strip.png</code> attachment" in sec.html and "<img" not in sec.html
     assert sec.html.count(FIGURE_MARK) == 4
-    # a solver log without history: the convergence part becomes a note, the other plots stay
+    # channels of the offline schema names whose messages do not decode as the typed messages: notes naming the
+    # missing fields, the rest of the section stays (the spline is there)
     bad = tmp_path / "bad.mcap"
     with ArtefactWriter(bad, "offline") as w:
-        w.add_channel("/offline/solver", "swingopt.SolverLog", {"type": "object"})
-        w.write("/offline/solver", {"solver": "X", "status": "?", "success": False, "wall_time_s": 1.0}, 0)
-        w.add_channel("/offline/samples", "swingopt.SwingSample", {"type": "object"})
-        w.write("/offline/samples", {"t": 0.0, "normal_speed": 1.0}, 0)
+        w.add_channel(SOLVER_TOPIC, "swingopt.SolverLog", {"type": "object"})
+        w.write(SOLVER_TOPIC, {"solver": "X", "status": "?", "success": False, "wall_time_s": 1.0}, 0)
+        w.add_channel(SAMPLES_TOPIC, "swingopt.SwingSample", {"type": "object"})
+        w.write(SAMPLES_TOPIC, {"t": 0.0, "normal_speed": 1.0}, 0)
+        w.add_channel(SPLINE_TOPIC, BSplineMessage)
+        w.write(SPLINE_TOPIC, art.read_first(SPLINE_TOPIC, BSplineMessage), 0)
         w.set_provenance(art.provenance)
     sec = render_offline(read_artefact(bad))
-    assert sec.html.count('class="note malformed"') >= 2
-    assert "KeyError" in sec.html and "FAILED" in sec.html
-    assert sec.html.count(FIGURE_MARK) == 1  # the speed plot needs only t and normal_speed
+    notes = re.findall(r'<p class="note malformed">(.*?)</p>', sec.html, re.S)
+    assert any("/offline/solver" in n and "fields missing" in n and "iterations" in n for n in notes), notes
+    assert any("/offline/samples" in n and "the sample plots are left out" in n for n in notes), notes
+    assert "B-spline: degree 5, 14 control points" in sec.html
+    assert sec.html.count(FIGURE_MARK) == 0
 
 
 # --------------------------------------------------------------------------- browser

@@ -25,6 +25,9 @@ from configs import conf
 from swingopt.pipeline.errors import EXIT_CODE, ArtefactError, ConfigError
 from swingopt.reports import builder, cli
 from swingopt.reports.sections.presets import TITLE
+from swingopt.stages.offline.messages import (
+    MARGINS_TOPIC, SOLVER_TOPIC, SUMMARY_TOPIC, ConstraintMargins, FamilyMargin, OfflineSummary, SolverLog,
+)
 
 ALL_FAMILIES = [f[0] for f in MARGIN_FAMILIES]
 PAPER_FAMILIES = [f for f in ALL_FAMILIES if f not in ("torque", "friction", "yaw_moment")]
@@ -59,10 +62,10 @@ def _close(text: str, value: float, decimals: int) -> None:
     assert abs(float(text) - value) <= 0.5 * 10.0**-decimals + 1e-12, (text, value)
 
 
-def _data(path: Path) -> tuple[dict, dict, dict[str, dict]]:
+def _data(path: Path) -> tuple[OfflineSummary, SolverLog, dict[str, FamilyMargin]]:
     art = read_artefact(path)
-    margins = {f["name"]: f for f in art.first("/offline/margins")["families"]}
-    return art.first("/offline/summary"), art.first("/offline/solver"), margins
+    margins = {f.name: f for f in art.read_first(MARGINS_TOPIC, ConstraintMargins).families}
+    return art.read_first(SUMMARY_TOPIC, OfflineSummary), art.read_first(SOLVER_TOPIC, SolverLog), margins
 
 
 @pytest.fixture(scope="module")
@@ -112,13 +115,13 @@ def test_table_figures_equal_the_summaries(presets_sec: str, runs: dict[str, Pat
     assert '<a href="#stage-offline-2">extended</a>' in presets_sec
     for col, path in enumerate((runs["paper"] / "offline.mcap", runs["ext_file"])):
         summary, solver, _ = _data(path)
-        _close(rows["hit time t_h [s]"][col], summary["hit_time_s"], 3)
-        _close(rows["normal speed at t_h [m/s]"][col], summary["speed_at_hit_m_s"], 2)
-        _close(rows["peak normal speed [m/s]"][col], summary["peak_speed_m_s"], 2)
-        _close(rows["kinematic speed bound at t_h [m/s]"][col], summary["speed_bound_m_s"], 2)
-        _close(rows["achieved / bound [%]"][col], 100.0 * summary["speed_ratio_to_bound"], 1)
-        _close(rows["solve wall time [s]"][col], solver["wall_time_s"], 1)
-        assert rows["iterations"][col] == str(solver["iterations"])
+        _close(rows["hit time t_h [s]"][col], summary.hit_time_s, 3)
+        _close(rows["normal speed at t_h [m/s]"][col], summary.speed_at_hit_m_s, 2)
+        _close(rows["peak normal speed [m/s]"][col], summary.peak_speed_m_s, 2)
+        _close(rows["kinematic speed bound at t_h [m/s]"][col], summary.speed_bound_m_s, 2)
+        _close(rows["achieved / bound [%]"][col], 100.0 * summary.speed_ratio_to_bound, 1)
+        _close(rows["solve wall time [s]"][col], solver.wall_time_s, 1)
+        assert rows["iterations"][col] == str(solver.iterations)
     preset = PRESETS["extended"]
     assert rows["solve wall time [s]"][1] == f"{preset['wall_time_s']:.1f}"
     assert rows["iterations"] == [str(int(PRESETS["paper"]["iterations"])), str(int(preset["iterations"])), DASH]
@@ -138,7 +141,7 @@ def test_margin_rows_every_family_with_off_and_dash(presets_sec: str, runs: dict
         cells = rows[f"worst margin: {fam} [{units[fam]}]"]
         for col, margins in ((0, paper_m), (1, ext_m)):
             if fam in margins:
-                assert float(cells[col]) == pytest.approx(margins[fam]["worst_margin"], rel=5e-4)
+                assert float(cells[col]) == pytest.approx(margins[fam].worst_margin, rel=5e-4)
         assert cells[2] == DASH
     for fam in ("torque", "friction", "yaw_moment"):
         assert rows[f"worst margin: {fam} [{units[fam]}]"][0] == "off"  # switched off in the paper preset
@@ -151,7 +154,7 @@ def test_margin_rows_every_family_with_off_and_dash(presets_sec: str, runs: dict
 def test_speed_difference_sentence(presets_sec: str, runs: dict[str, Path]) -> None:
     paper, _, _ = _data(runs["paper"] / "offline.mcap")
     ext, _, _ = _data(runs["ext_file"])
-    v, b = ext["speed_at_hit_m_s"], paper["speed_at_hit_m_s"]
+    v, b = ext.speed_at_hit_m_s, paper.speed_at_hit_m_s
     d = v - b
     sentences = [_text(s) for s in re.findall(r'<p class="speed-diff">(.*?)</p>', presets_sec, re.S)]
     assert sentences == [f"Speed at t_h: extended {v:.2f} m/s against paper {b:.2f} m/s, a difference "

@@ -26,19 +26,10 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 from swingopt.reports.sections import Section
-from swingopt.reports.sections.generic import esc, html_table
-from swingopt.stages.offline.report import (
-    DASH,
-    MALFORMED,
-    MARGINS_TOPIC,
-    PAPER,
-    SOLVER_TOPIC,
-    STAGE,
-    SUMMARY_TOPIC,
-    _first,
-    _is_offline_summary,
-    _num,
-)
+from swingopt.reports.sections.generic import DASH, esc, html_table
+from swingopt.reports.sections.generic import num as _num
+from swingopt.stages.offline.messages import MARGINS_TOPIC, SOLVER_TOPIC, ConstraintMargins, FamilyMargin, OfflineSummary, SolverLog
+from swingopt.stages.offline.report import STAGE, paper_figures, read_channel, read_summary
 
 if TYPE_CHECKING:
     from swingopt.pipeline.artefacts import Artefact
@@ -51,15 +42,15 @@ SECTION_STAGE = "offline-presets"
 TITLE = "Offline presets side by side"
 BASELINE_PRESET = "paper"
 FAMILY_ORDER: tuple[str, ...] = ("joint_position", "joint_velocity", "hit_pose", "sole_position", "sole_rotation",
-                                 "zmp", "collision", "torque", "friction", "yaw_moment")
+                                 "zmp", "collision", "torque", "friction", "yaw_moment", "contact_wrench")
 """Display order of the margin families; other families follow in first-seen order."""
 FAMILY_SWITCH: dict[str, tuple[str, Any]] = {
     "sole_position": ("soles", False), "sole_rotation": ("soles", False), "zmp": ("zmp", False),
     "collision": ("collision", False), "torque": ("torque_limit_fraction", None), "friction": ("friction_mu", None),
-    "yaw_moment": ("yaw_moment", False),
+    "yaw_moment": ("yaw_moment", False), "contact_wrench": ("contact_wrench_mu", None),
 }
 """Family -> (setting, value that switches it off) in ``summary.settings``."""
-EXTENSION_FAMILIES: tuple[str, ...] = ("torque", "friction", "yaw_moment")
+EXTENSION_FAMILIES: tuple[str, ...] = ("torque", "friction", "yaw_moment", "contact_wrench")
 """Families beyond the paper (off unless a preset switches them on)."""
 OFF = "off"
 STYLE = "<style>table.presets td.off { color: var(--muted); font-style: italic; }</style>"
@@ -75,30 +66,27 @@ class PresetColumn:
         source: the artefact's path as shown.
         anchor: the anchor of the artefact's own section ("" when unknown).
         summary: ``/offline/summary``.
-        solver: ``/offline/solver`` (None when missing).
-        margins: family name -> family record of ``/offline/margins``.
+        solver: ``/offline/solver`` (None when missing or malformed).
+        margins: family name -> its record of ``/offline/margins``.
     """
 
     heading: str
     preset: str
     source: str
     anchor: str
-    summary: Mapping[str, Any]
-    solver: Mapping[str, Any] | None
-    margins: dict[str, Mapping[str, Any]] = field(default_factory=dict)
+    summary: OfflineSummary
+    solver: SolverLog | None
+    margins: dict[str, FamilyMargin] = field(default_factory=dict)
 
 
 def comparable(artefacts: Sequence[Artefact]) -> list[Artefact]:
     """The offline artefacts that carry an offline summary, in the given order."""
-    return [a for a in artefacts if a.stage == STAGE and _is_offline_summary(_first(a, SUMMARY_TOPIC))]
+    return [a for a in artefacts if a.stage == STAGE and read_summary(a) is not None]
 
 
-def _margin_families(art: Artefact) -> dict[str, Mapping[str, Any]]:
-    margins = _first(art, MARGINS_TOPIC)
-    try:
-        return {str(f["name"]): f for f in margins["families"]} if margins is not None else {}
-    except MALFORMED:
-        return {}
+def _margin_families(art: Artefact) -> dict[str, FamilyMargin]:
+    margins: ConstraintMargins | None = read_channel(art, MARGINS_TOPIC, ConstraintMargins).value
+    return {f.name: f for f in margins.families} if margins is not None else {}
 
 
 def _headings(presets: Sequence[str], sources: Sequence[Artefact]) -> list[str]:
@@ -128,33 +116,18 @@ def columns(artefacts: Sequence[Artefact], anchors: Sequence[str] = (),
         anchors: the anchor of each artefact's section (same order; optional).
         sources: how each artefact's path is shown (default: the path).
     """
-    summaries = [_first(a, SUMMARY_TOPIC) or {} for a in artefacts]
-    presets = [str(s.get("preset") or "unnamed") for s in summaries]
+    summaries = [read_summary(a) for a in artefacts]
+    presets = [(s.preset if s is not None else "") or "unnamed" for s in summaries]
     heads = _headings(presets, artefacts)
     out = []
     for i, (art, summary) in enumerate(zip(artefacts, summaries)):
-        solver = _first(art, SOLVER_TOPIC)
+        assert summary is not None, "columns() takes comparable artefacts"
         out.append(PresetColumn(
             heading=heads[i], preset=presets[i], source=sources[i] if i < len(sources) else str(art.path),
             anchor=anchors[i] if i < len(anchors) else "", summary=summary,
-            solver=solver if isinstance(solver, Mapping) else None, margins=_margin_families(art),
+            solver=read_channel(art, SOLVER_TOPIC, SolverLog).value, margins=_margin_families(art),
         ))
     return out
-
-
-def _float(value: Any) -> float | None:
-    try:
-        return float(value)
-    except (TypeError, ValueError):
-        return None
-
-
-def _ratio(summary: Mapping[str, Any]) -> float | None:
-    ratio = _float(summary.get("speed_ratio_to_bound"))
-    if ratio is None:
-        speed, bound = _float(summary.get("speed_at_hit_m_s")), _float(summary.get("speed_bound_m_s"))
-        ratio = speed / bound if speed is not None and bound else None
-    return None if ratio is None else 100.0 * ratio
 
 
 def _family_names(cols: Sequence[PresetColumn]) -> list[str]:
@@ -166,8 +139,8 @@ def _family_names(cols: Sequence[PresetColumn]) -> list[str]:
 
 def _switched_off(col: PresetColumn, family: str) -> bool:
     """True when ``col``'s settings switch ``family`` off (without the setting: the extension families)."""
-    settings = col.summary.get("settings")
-    if isinstance(settings, Mapping) and family in FAMILY_SWITCH:
+    settings = col.summary.settings
+    if family in FAMILY_SWITCH:
         key, off_value = FAMILY_SWITCH[family]
         if key in settings:
             return settings[key] == off_value
@@ -178,20 +151,7 @@ def _margin_cell(col: PresetColumn, family: str) -> tuple[str, str]:
     rec = col.margins.get(family)
     if rec is None:
         return (OFF, "off") if _switched_off(col, family) else (DASH, "num")
-    try:
-        text = _num(rec["worst_margin"], ".4g")
-        return (esc(text), "num" if bool(rec.get("ok", True)) else "dev")
-    except MALFORMED:
-        return DASH, "num"
-
-
-def _solver_value(col: PresetColumn, key: str) -> Any:
-    return col.solver.get(key) if col.solver is not None else None
-
-
-def _iterations(col: PresetColumn) -> str:
-    it = _solver_value(col, "iterations")
-    return esc(it) if isinstance(it, int) and not isinstance(it, bool) else DASH
+    return esc(_num(rec.worst_margin, ".4g")), "num" if rec.ok else "dev"
 
 
 def table_html(cols: Sequence[PresetColumn], paper: Mapping[str, Any]) -> str:
@@ -203,19 +163,17 @@ def table_html(cols: Sequence[PresetColumn], paper: Mapping[str, Any]) -> str:
         ["section", *[(f'<a href="#{esc(c.anchor)}">{esc(c.heading)}</a>' if c.anchor else esc(c.heading), "name")
                       for c in cols], (DASH, "name")],
         ["artefact", *[(f"<code>{esc(c.source)}</code>", "name") for c in cols], (DASH, "name")],
-        row("hit time t_h [s]", [_num(c.summary.get("hit_time_s"), ".3f") for c in cols],
-            _num(paper.get("hit_time_s"), ".3f")),
-        row("normal speed at t_h [m/s]", [_num(c.summary.get("speed_at_hit_m_s"), ".2f") for c in cols],
+        row("hit time t_h [s]", [_num(c.summary.hit_time_s, ".3f") for c in cols], _num(paper.get("hit_time_s"), ".3f")),
+        row("normal speed at t_h [m/s]", [_num(c.summary.speed_at_hit_m_s, ".2f") for c in cols],
             _num(paper.get("speed_at_hit_m_s"), ".2f")),
-        row("peak normal speed [m/s]", [_num(c.summary.get("peak_speed_m_s"), ".2f") for c in cols],
-            _num(paper.get("peak_speed_m_s"), ".2f")),
-        row("kinematic speed bound at t_h [m/s]", [_num(c.summary.get("speed_bound_m_s"), ".2f") for c in cols]),
-        row("achieved / bound [%]", [_num(_ratio(c.summary), ".1f") for c in cols]),
-        row("solve wall time [s]", [_num(_solver_value(c, "wall_time_s"), ".1f") for c in cols]),
-        row("iterations", [_iterations(c) for c in cols]),
+        row("peak normal speed [m/s]", [_num(c.summary.peak_speed_m_s, ".2f") for c in cols], _num(paper.get("peak_speed_m_s"), ".2f")),
+        row("kinematic speed bound at t_h [m/s]", [_num(c.summary.speed_bound_m_s, ".2f") for c in cols]),
+        row("achieved / bound [%]", [_num(100.0 * c.summary.speed_ratio_to_bound, ".1f") for c in cols]),
+        row("solve wall time [s]", [_num(c.solver.wall_time_s, ".1f") if c.solver else DASH for c in cols]),
+        row("iterations", [esc(c.solver.iterations) if c.solver else DASH for c in cols]),
     ]
     for fam in _family_names(cols):
-        unit = next((str(c.margins[fam].get("unit", "")) for c in cols if fam in c.margins), "")
+        unit = next((c.margins[fam].unit for c in cols if fam in c.margins), "")
         label = f"worst margin: {fam}" + (f" [{unit}]" if unit else "")
         rows.append([label, *[_margin_cell(c, fam) for c in cols], (DASH, "num")])
     headers = ["quantity", *[c.heading for c in cols], "paper (reported)"]
@@ -229,10 +187,7 @@ def baseline_index(cols: Sequence[PresetColumn]) -> int:
 
 def difference_sentence(col: PresetColumn, base: PresetColumn) -> str:
     """``col``'s speed at t_h minus ``base``'s, in m/s and % of ``base``'s (escaped HTML)."""
-    v, b = _float(col.summary.get("speed_at_hit_m_s")), _float(base.summary.get("speed_at_hit_m_s"))
-    if v is None or b is None:
-        return (f"The speed difference {esc(col.heading)} − {esc(base.heading)} cannot be given: "
-                "a speed at t_h is missing.")
+    v, b = col.summary.speed_at_hit_m_s, base.summary.speed_at_hit_m_s
     d = v - b
     rel = f" ({100.0 * d / b:+.1f} %)" if b else ""
     return (f"Speed at t_h: {esc(col.heading)} {v:.2f} m/s against {esc(base.heading)} {b:.2f} m/s, "
@@ -253,12 +208,7 @@ def render_presets(artefacts: Sequence[Artefact], anchors: Sequence[str] = (),
         return None
     cols = columns([artefacts[i] for i in keep], [anchors[i] for i in keep if i < len(anchors)],
                    [sources[i] for i in keep if i < len(sources)])
-    paper = dict(PAPER)
-    for c in cols:
-        ref = c.summary.get("paper")
-        if isinstance(ref, Mapping):
-            paper.update(ref)
-            break
+    paper = paper_figures(cols[0].summary)
     base = baseline_index(cols)
     sentences = [difference_sentence(c, cols[base]) for i, c in enumerate(cols) if i != base]
     html = (STYLE + '<div class="presets">'
