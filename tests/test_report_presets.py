@@ -15,18 +15,24 @@ import sys
 from pathlib import Path
 
 import pytest
+from configs import conf
 from conftest import swingopt_cmd
 from offline_fixtures import MARGIN_FAMILIES, PRESETS, VIOLATED_MARGIN, write_offline_artefact
 from report_fixtures import write_keypose_artefact
 
 from swingopt.pipeline.artefacts import read_artefact
-from swingopt.reports.hook import ReportHook
-from configs import conf
 from swingopt.pipeline.errors import EXIT_CODE, ArtefactError, ConfigError
 from swingopt.reports import builder, cli
+from swingopt.reports.hook import ReportHook
 from swingopt.reports.sections.presets import TITLE
 from swingopt.stages.offline.messages import (
-    MARGINS_TOPIC, SOLVER_TOPIC, SUMMARY_TOPIC, ConstraintMargins, FamilyMargin, OfflineSummary, SolverLog,
+    MARGINS_TOPIC,
+    SOLVER_TOPIC,
+    SUMMARY_TOPIC,
+    ConstraintMargins,
+    FamilyMargin,
+    OfflineSummary,
+    SolverLog,
 )
 
 ALL_FAMILIES = [f[0] for f in MARGIN_FAMILIES]

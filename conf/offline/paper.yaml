@@ -26,7 +26,7 @@ friction_mu: null
 yaw_moment: false
 contact_wrench_mu: null   # conf/offline/paper_cwc.yaml: the soles' contact wrench cone
 solver: casadi_ipopt      # chosen by measurement: docs/solver_choice.md
-refine_solver: snopt      # the exchange re-solves (warm-started): docs/solver_choice.md
+refine_solver: snopt      # the exchange re-solves, restarted from the current point: docs/solver_choice.md
 max_iterations: 300
 optimality_tolerance: null   # of the main solve (null: tolerance)
 refinements: 5             # with the 18 pairs 3 exchange rounds left LARM_LINK3-CHEST_LINK1 2.5 mm short of the tolerance

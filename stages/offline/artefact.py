@@ -21,6 +21,7 @@ from swingopt.stages.keypose.messages import SupportPolygon
 from swingopt.stages.offline import messages as msg
 from swingopt.stages.offline.exchange import Solution
 from swingopt.stages.offline.families.base import DenseSwing
+from swingopt.stages.offline.families.limits import JointVelocity
 from swingopt.stages.offline.problem import SwingProblem
 from swingopt.stages.offline.speed_bound import SpeedBound, speed_bound
 
@@ -66,7 +67,8 @@ def binding_at_hit(problem: SwingProblem, x: np.ndarray, t_h: float) -> list[str
     """Joints within 2 % of their velocity limit at t_h, and grid rows active (margin < 1e-4) within +-50 ms of t_h."""
     km = problem.km
     qd_hit = problem.spline.evaluate(problem.control_points(x), torch.tensor([t_h], dtype=torch.float64), 1)[0].numpy()
-    binding = [f"joint_velocity {km.joint_names[j]}" for j in range(km.n_joints) if abs(qd_hit[6 + j]) >= 0.98 * km.limits.velocity[j]]
+    vel = km.limits.velocity
+    binding = [f"{JointVelocity.name} {km.joint_names[j]}" for j in range(km.n_joints) if abs(qd_hit[6 + j]) >= 0.98 * vel[j]]
     for fam in problem.inequalities(x):
         near = (np.abs(fam.times - t_h) <= 0.05) & (fam.values < 1e-4)
         binding += sorted({f"{fam.name} {fam.labels[i]}" for i in np.flatnonzero(near)})

@@ -53,7 +53,7 @@ def drake_program(nlp: SparseNLP, x0: np.ndarray):
     prog.AddBoundingBoxConstraint(*nlp.t_bounds, x[-1])  # type: ignore[call-overload]  # pydrake's stubs
     prog.AddLinearConstraint(nlp.a_lin, nlp.lin_lo, nlp.lin_hi, x)
     k = nlp.eq_mask.shape[0]
-    c_eq = prog.AddConstraint(_wrap(nlp.eq_values, n), np.zeros(k), np.zeros(k), x, "hit_pose")
+    c_eq = prog.AddConstraint(_wrap(nlp.eq_values, n), np.zeros(k), np.zeros(k), x, "equalities")
     c_eq.evaluator().SetGradientSparsityPattern(pattern(nlp.eq_mask))
     if len(nlp.in_keep):
         c_in = prog.AddConstraint(_wrap(nlp.in_values, n), np.zeros(len(nlp.in_keep)), nlp.in_hi, x, "nonlinear_inequalities")  # type: ignore[arg-type]  # pydrake's stubs
