@@ -179,7 +179,7 @@ def test_ik_warm_start_converges_in_few_iterations(hit):
         assert res.ok and res.iterations <= 3, res
         prev = res.theta
     same = solver.solve(prev, p0 + np.array([0.0, 0.0, -0.013 * 5]), n0, initial_guess=prev)
-    assert same.ok and same.iterations == 1 and np.abs(same.delta_theta).max() < 1e-6
+    assert same.ok and same.iterations == 0 and not same.delta_theta.any() and np.array_equal(same.theta, prev)  # met: theta_h itself
 
 
 def test_out_of_reach_target_is_a_status_not_an_exception(hit):

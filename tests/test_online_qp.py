@@ -16,7 +16,7 @@ import yaml
 
 import swingopt.conf
 from swingopt.robots.bspline import UniformBSpline
-from swingopt.stages.online.arm_qp import QP_BACKENDS, QP_BATCHING, ArmTrajectoryQP, OnlineArmModifier, _LocalBasis
+from swingopt.stages.online.arm_qp import QP_BACKENDS, QP_BATCHING, ArmTrajectoryQP, LocalBasis, OnlineArmModifier
 
 HIT_TIME = 1.596
 VARIANTS = [(b, m) for b in QP_BACKENDS for m in QP_BATCHING]
@@ -84,7 +84,7 @@ def _case(tc: float) -> np.ndarray:
 
 def test_local_basis_matches_the_spline(swing):
     spline, _, _ = swing
-    lb = _LocalBasis(spline)
+    lb = LocalBasis(spline)
     times = np.r_[np.linspace(0, 2.6, 41), spline.knots.numpy()[5:15], 1e-13, 2.6 - 1e-13]
     for t in times:
         s = lb.interval(float(t), "t")

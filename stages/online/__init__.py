@@ -1,22 +1,62 @@
-"""Online swing modification (Terasawa et al., Sec. IV): the numerical core, not yet a pipeline stage.
+"""Stage ``online``: online swing modification (Terasawa et al., Sec. IV-V; issue 9), judged in PyBullet (``online.mcap``).
 
-While the swing runs, a new predicted ball position moves the racket arm's hitting pose
-and the arm's part of the B-spline plan is modified so that the swing meets it:
+While the robot swings, the target ball position drifts on the hitting plane; every Delta t the swing is modified
+so that the racket meets it at t_h, and the modified swing is what the simulated robot tracks from t_c on (the
+validate stage's run, its reference spliced by a hook). This module is the stage's declaration (what the registry
+loads at start-up: light imports only); the work is in :mod:`.stage`. Modules, one concept each:
 
-=====================  ====================================================  ==========
-module                 what it computes                                      paper
-=====================  ====================================================  ==========
-:mod:`.arm_chain`      numpy FK and geometric Jacobian of the racket arm,    -
-                       base link (fixed at theta_h) to the sweet spot
-:mod:`.hit_pose`       theta_h^ref by arm-only IK (sweet-spot position and   Eq. 16
-                       face normal, closest to theta_h, joint limits),
-                       Delta theta_h = theta_h^ref - theta_h
-:mod:`.arm_qp`         per-joint QP on the control points active at t_c or   Eqs. 17-19
-                       t_h: continuity at t_c, Delta theta_h at t_h,
-                       velocity limits on the difference points; applied
-                       cumulatively by :class:`.arm_qp.OnlineArmModifier`
-=====================  ====================================================  ==========
-
-Nothing is imported here, so that importing one module stays cheap (the QP imports
-Clarabel or cvxpy only when its backend is built).
+=====================  ========================================================================================
+:mod:`.arm_chain`      numpy FK and geometric Jacobian of the racket arm (base link fixed at theta_h)
+:mod:`.hit_pose`       theta_h^ref by arm-only IK, Delta theta_h (Eq. 16), named statuses
+:mod:`.arm_qp`         the per-joint QP of Eqs. 17-19 (Clarabel direct or cvxpy), :class:`OnlineArmModifier`
+:mod:`.plan`           the offline plan as the online loop sees it (:class:`SwingPlan`, planned racket at t_h)
+:mod:`.modifier`       the :class:`Modifier` contract of a method and the registry of methods
+:mod:`.paper`          the paper's method (IK then QP), ``online.methods: [paper]``
+:mod:`.schedule`       the target path r(t) = r_0 + Delta r t and the update times
+:mod:`.physics`        the validate run as the online stage uses it (the one module importing its run)
+:mod:`.linear`         the first-order reference update (precomputed sensitivities), checked against the exact one
+:mod:`.hook`           the online loop inside the run: update, then splice the reference from t_c on
+:mod:`.case`           one case: run and judge (validator verdict, hit within tolerance of r(t_end))
+:mod:`.sweep`          bisection per direction and the success map, joblib over tasks, tqdm
+:mod:`.artefact`       the messages of ``online.mcap``; :mod:`.stage` the stage's work; :mod:`.report` its section
+=====================  ========================================================================================
 """
+
+from __future__ import annotations
+
+from typing import Any
+
+from swingopt.pipeline.artefacts import Artefact, ArtefactWriter
+from swingopt.pipeline.stage import Stage, StageContext
+from swingopt.stages.online.config import OnlineConf
+from swingopt.stages.online.messages import CHANNELS
+
+
+class OnlineStage(Stage):
+    """Modify the offline swing online for a drifting target and judge it in PyBullet."""
+
+    name = "online"
+    requires = ("offline",)
+    config_group = "online"
+    config_schema = OnlineConf
+    config_keys = ("robot", "validate", "online")
+    channels = CHANNELS
+    report = "swingopt.stages.online.report:render_online"
+    summary = "online swing modification for a drifting target (Sec. IV-V) in PyBullet: success, rates, maps"
+
+    def preflight(self, conf: Any) -> None:
+        from swingopt.stages.online import stage  # heavy (torch, PyBullet): the registry imports declarations only
+
+        stage.preflight(conf)
+
+    def run(self, ctx: StageContext, out: ArtefactWriter) -> None:
+        from swingopt.stages.online import stage  # heavy: see preflight
+
+        stage.run(ctx, out)
+
+    @classmethod
+    def table_rows(cls, art: Artefact) -> list[dict[str, Any]]:
+        """One row per case of the artefact (the single cases, the bisection probes, the map cells)."""
+        from swingopt.stages.online import rows  # reads messages only, but keeps the declaration light
+
+        return rows.table_rows(art)

@@ -289,6 +289,34 @@ class ArmChain:
         jac[3:] = z.T
         return ArmKinematics(p_end, end[:3, :3], jac)
 
+    def forward_many(self, theta: np.ndarray, theta_dot: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """End-frame positions, rotations and velocities at many configurations (batched :meth:`forward`).
+
+        Args:
+            theta: (m, n_joints) arm angles [rad].
+            theta_dot: (m, n_joints) arm joint velocities [rad/s].
+
+        Returns:
+            positions (m, 3) [m], rotations (m, 3, 3) and velocities J(theta) theta_dot (m, 3) [m/s], in world axes
+            (the chain's base pose folded in, as :meth:`forward`).
+        """
+        theta = np.asarray(theta, dtype=np.float64)
+        m, n = theta.shape
+        if n != self.n_joints or np.shape(theta_dot) != theta.shape:
+            raise ValueError(f"theta and theta_dot must have shape (m, {self.n_joints}), got {theta.shape} and {np.shape(theta_dot)}")
+        sin, vers = np.sin(theta)[:, :, None, None], (1.0 - np.cos(theta))[:, :, None, None]
+        local = self._local_template[None] + sin * self._offset_k[None] + vers * self._offset_k2[None]  # (m, n, 4, 4)
+        pose = np.broadcast_to(np.eye(4), (m, 4, 4)).copy()
+        axes, origins = np.empty((m, n, 3)), np.empty((m, n, 3))
+        for i in range(n):
+            pose = pose @ local[:, i]
+            axes[:, i] = pose[:, :3, :3] @ self.axes[i]
+            origins[:, i] = pose[:, :3, 3]
+        end = pose @ self._tip
+        p = end[:, :3, 3]
+        vel = np.einsum("mi,mij->mj", np.asarray(theta_dot, dtype=np.float64), np.cross(axes, p[:, None, :] - origins))
+        return p, end[:, :3, :3], vel
+
     def full_configuration(self, model: RobotModel, q: np.ndarray, theta) -> np.ndarray:
         """``q`` with the chain's joints set to ``theta`` (for checks against :class:`RobotModel`).
 

@@ -49,7 +49,7 @@ import scipy.sparse as sparse
 
 from swingopt.robots.bspline import UniformBSpline, basis_matrix
 
-__all__ = ["ArmQPResult", "ArmTrajectoryQP", "OnlineArmModifier", "QP_BACKENDS", "QP_BATCHING", "QP_STATUSES"]
+__all__ = ["ArmQPResult", "ArmTrajectoryQP", "LocalBasis", "OnlineArmModifier", "QP_BACKENDS", "QP_BATCHING", "QP_STATUSES"]
 
 QP_STATUSES = ("optimal", "infeasible", "inaccurate", "max_iterations", "solver_error")
 """Every value :attr:`ArmQPResult.status` takes."""
@@ -147,7 +147,7 @@ class _Solved:
     solve_time_s: float
 
 
-class _LocalBasis:
+class LocalBasis:
     """The n + 1 non-zero basis values (or derivatives) of a :class:`UniformBSpline` at one time, in numpy."""
 
     def __init__(self, spline: UniformBSpline) -> None:
@@ -342,7 +342,7 @@ class ArmTrajectoryQP:
         self.feasibility_tolerance = float(feasibility_tolerance)
         settings = self.default_solver_settings()
         settings.update(solver_settings or {})
-        self._basis = _LocalBasis(spline)
+        self._basis = LocalBasis(spline)
         self._structures: dict[tuple[int, ...], _Structure] = {}
         self._solver = _ClarabelBackend(settings) if backend == "clarabel" else _CvxpyBackend(settings)
 
@@ -551,7 +551,7 @@ class OnlineArmModifier:
         self.arm_joint_indices = tuple(int(i) for i in idx)
         self._idx = idx
         self._ctrl = c
-        self._basis = _LocalBasis(spline)
+        self._basis = LocalBasis(spline)
         self.updates_applied = 0
         self.updates_rejected = 0
 

@@ -42,7 +42,9 @@ Statuses (:attr:`HitPoseResult.status`):
   either: the arm, its base fixed, does not reach the target with that normal;
 * ``"not_converged"``: ``max_iterations`` ran out while the residual still fell.
 
-A reachable target from a warm start takes 2-4 iterations; a failing one tens of
+A target that ``hit_pose`` already meets (within tolerance and the limits) returns ``hit_pose`` itself
+after one forward kinematics (0 iterations, Delta theta_h = 0 exactly: the posture term's optimum), so an
+unchanged target leaves the plan bit-identical. A reachable target from a warm start takes 2-4 iterations; a failing one tens of
 iterations (a few ms), since failure is only certain after the residual stalls.
 
 Only ``"ok"`` results should be applied; the others return the last iterate (inside
@@ -229,6 +231,14 @@ class HitPoseSolver:
         tangents = _orthonormal_pair(normal)
         offset = point - self.chain.root_origin
         gap = math.sqrt(float(offset @ offset)) - self.chain.reach_m
+        if bool(((ref >= self.lower) & (ref <= self.upper)).all()):
+            here = self._evaluate(ref, point, normal, tangents, with_jacobian=False)
+            if self._meets_task(here):  # theta_h itself meets the target: the optimum is theta_h, Delta theta_h = 0 exactly
+                theta = ref.copy()
+                theta.setflags(write=False)
+                delta = np.zeros(n)
+                delta.setflags(write=False)
+                return HitPoseResult("ok", theta, delta, here.position_error, here.normal_angle, 0, time.perf_counter() - t0)
         if gap > self.position_tolerance_m:  # farther than the stretched chain: no iterations needed
             s = self._evaluate(np.clip(start, self.lower, self.upper), point, normal, tangents)
             theta = s.theta.copy()
