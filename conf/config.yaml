@@ -6,6 +6,7 @@ defaults:
   - keypose: table1
   - offline: paper
   - validate: default
+  - online: default
   - _self_
   - experiment: null
 
