@@ -169,3 +169,12 @@ def test_the_online_report_renders_in_headless_chromium(swept, tmp_path):
     assert errors is not None and errors.group(1).strip() == "", errors.group(1) if errors else dom[:500]
     assert body and 'data-status="ok"' in body.group(0)
     assert _rendered_plots(dom) == n
+
+
+def test_the_ball_comes_to_the_moved_target(offline):
+    world = load_world(conf("online.ball=true"), offline)
+    m = run_case(world, CaseSpec("paper", (0.02, -0.06), "single", None)).message
+    assert m.ball and m.ball_record is not None and m.ball_record.hit
+    assert m.ball_aim_error_m is not None and m.ball_aim_error_m < 0.005  # aimed at r(t_end) (t_h's sample: < 1 ms off)
+    assert m.ball_record.exit_speed_m_s is not None and m.ball_record.exit_speed_m_s > 1.0
+    assert m.summary.after_hit is not None  # the run went on to t_h + 0.3 s: the balance after the hit

@@ -184,8 +184,19 @@ def judge(world: CaseWorld, spec: CaseSpec, path: TargetPath, res: RunResult, ho
         sweet_spot_at_hit_m=None if spot is None else spot.tolist(), hit_error_m=hit_err, normal_error_deg=normal_err,
         speed_at_hit_m_s=speed, planned_speed_at_hit_m_s=float(final.speed), updates=len(recs),
         updates_applied=sum(r.result.applied for r in recs), updates_flagged=len(flagged), first_flag=first_flag,
-        latency=latency(recs), summary=res.summary, ball_record=res.ball, wall_time_s=float(res.wall_time_s),
+        latency=latency(recs), summary=res.summary, ball_record=res.ball, ball_aim_error_m=_aim_error(res, goal),
+        wall_time_s=float(res.wall_time_s),
     )
+
+
+def _aim_error(res: RunResult, goal: np.ndarray) -> float | None:
+    """How far from r(t_end) the ball was aimed: its centre at t_h minus (radius + half the frame) along the planned normal."""
+    b = res.ball
+    if b is None:
+        return None
+    normal = -np.asarray(b.incoming_velocity_m_s) / np.linalg.norm(b.incoming_velocity_m_s)
+    aim = np.asarray(b.planned_hit_position_m) - (b.spec.radius_m + b.spec.face_half_thickness_m) * normal
+    return float(np.linalg.norm(aim - goal))
 
 
 def latency(recs: list[UpdateRecord]) -> LatencyFigures:

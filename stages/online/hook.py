@@ -7,7 +7,8 @@ current plan's samples in from t_c on (:meth:`~swingopt.stages.validate.live.Liv
 targets, the feed-forward torques, the stabiliser's planned ZMP and COM all follow.
 
 The reference update is incremental: an update puts in only the samples up to the next update, since the next
-update replaces everything after it; the last update (t_end) puts in the final plan to t_f. With
+update replaces everything after it; from the last update (t_end) on the final plan is put in :data:`CHUNK_S` ahead
+(the first window at least to t_h's sample, which the ball's launch aims at), chunk by chunk, to t_f. With
 ``online.reference_update: exact`` (:class:`~swingopt.stages.online.linear.ExactReference`) they are the validate
 builder's (:meth:`~swingopt.stages.validate.reference.ReferenceBuilder.build` with ``from_time`` / ``to_time``: each
 the value the whole build of the current plan gives, to about 1e-12), 70-130 ms a window here; with ``first_order``
@@ -32,6 +33,9 @@ from swingopt.stages.online.modifier import Modifier, Target, UpdateResult
 from swingopt.stages.online.physics import LiveReference, Measured, Reference
 from swingopt.stages.online.plan import SwingPlan
 from swingopt.stages.online.schedule import Schedule, TargetPath
+
+CHUNK_S = 0.1
+"""After the last update the final plan's samples are put in this far ahead (or Delta t, if longer), chunk by chunk [s]."""
 
 
 class ReferenceUpdate(Protocol):
@@ -58,6 +62,7 @@ class UpdateRecord:
         reference_samples: the samples spliced.
         arm_ctrl: (n_ctrl, n_arm) the arm's control points after the update [rad].
         total_time_s: wall time of the whole update (method and reference) [s].
+        cpu_time_s: the thread's CPU time over the whole update [s] (far below the wall time: the process was preempted).
     """
 
     index: int
@@ -69,6 +74,7 @@ class UpdateRecord:
     reference_samples: int
     arm_ctrl: np.ndarray
     total_time_s: float
+    cpu_time_s: float
 
 
 class OnlineHook:
@@ -84,8 +90,8 @@ class OnlineHook:
 
     Attributes:
         records: every update so far.
-        chunk_times_s: wall times of the reference work between updates [s]: the samples put in again from a new
-            exact anchor (first-order update).
+        chunk_times_s: wall times of the reference work between updates [s]: the final plan's chunks after t_end and
+            the samples put in again from a new exact anchor (first-order update).
     """
 
     def __init__(self, plan: SwingPlan, modifier: Modifier, target: TargetPath, schedule: Schedule, reference: ReferenceUpdate,
@@ -98,6 +104,9 @@ class OnlineHook:
         self.changed = False
         self._next_update = 0
         self._covered_to = 0
+        self._next_chunk: int | None = None
+        self._chunk = max(schedule.period_samples, int(round(CHUNK_S / self.dt)))
+        self._hit_sample = int(round(plan.hit_time_s / self.dt))
         modifier.prepare([t * plan.time_scale for t in schedule.times_s])
 
     def __call__(self, state: Measured, live: LiveReference) -> None:
@@ -106,6 +115,10 @@ class OnlineHook:
         k = state.k
         if self._next_update < len(self.schedule.samples) and k == self.schedule.samples[self._next_update]:
             self._update(k, live)
+        elif self._next_chunk is not None and k == self._next_chunk:
+            t0 = time.perf_counter()
+            self._next_chunk = self._splice(k, k + self._chunk - 1, live)
+            self.chunk_times_s.append(time.perf_counter() - t0)
         if self.changed and self.reference.tick(k, np.asarray(self.modifier.ctrl)) and self._covered_to > k:
             t0 = time.perf_counter()
             self._splice(k, self._covered_to - 1, live)  # the same samples, from the new anchor
@@ -114,7 +127,7 @@ class OnlineHook:
     def _update(self, k: int, live: LiveReference) -> None:
         i = self._next_update
         self._next_update += 1
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         t_c = k * self.dt
         r = self.target.at(t_c)
         res = self.modifier.update(t_c * self.plan.time_scale, Target(r, self.plan.hit_normal))
@@ -122,12 +135,14 @@ class OnlineHook:
         ref_time, n = 0.0, 0
         if self.changed:
             last = self._next_update >= len(self.schedule.samples)
-            stop = self.n_samples - 1 if last else self.schedule.samples[self._next_update]
+            # the last update's window reaches t_h's sample: what the ball's launch aims at (validate.ball.aim)
+            stop = max(k + self._chunk - 1, self._hit_sample) if last else self.schedule.samples[self._next_update]
             t1 = time.perf_counter()
             end = self._splice(k, stop, live)
             ref_time, n = time.perf_counter() - t1, end - k
+            self._next_chunk = end if last else None
         arm = np.array(self.modifier.ctrl)[:, self.plan.arm_columns]
-        self.records.append(UpdateRecord(i, k, t_c, r, res, ref_time, n, arm, time.perf_counter() - t0))
+        self.records.append(UpdateRecord(i, k, t_c, r, res, ref_time, n, arm, time.perf_counter() - t0, time.thread_time() - c0))
 
     def _splice(self, first: int, last: int, live: LiveReference) -> int:
         """Put the current plan's samples ``first`` .. ``last`` (clipped to the plan) into the run; returns the first

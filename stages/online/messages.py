@@ -153,7 +153,8 @@ class OnlineCase:
     latency: LatencyFigures
     summary: RunSummary
     ball_record: BallRecord | None
-    wall_time_s: float
+    ball_aim_error_m: float | None = field(metadata=doc("|the sweet spot the ball was aimed at - r(t_end)| [m] (null: no ball)"))
+    wall_time_s: float = field(metadata=doc("wall time of the run's control loop [s]"))
 
 
 @dataclass(frozen=True)

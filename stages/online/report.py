@@ -69,6 +69,8 @@ def _case_rows(cases: list[OnlineCase]) -> list[list[Any]]:
         ball_txt = "-" if ball is None else ("hit, exit " + num(ball.exit_speed_m_s, ".2f", "m/s") + f" at elevation "
                                               f"{num(ball.exit_elevation_deg, '.0f')} deg, azimuth {num(ball.exit_azimuth_deg, '.0f')} deg"
                                               if ball.hit else "miss")
+        if ball is not None:
+            ball_txt += f" (aimed {num(None if c.ball_aim_error_m is None else 100 * c.ball_aim_error_m, '.1f', 'cm')} from r(t_end))"
         impacts = ", ".join(f"{i.joint} {i.peak_rad_s:.1f} rad/s {1000 * i.duration_s:.0f} ms" for i in c.impacts) or "-"
         out.append([c.method, f"[{c.delta_r_m_s[0]:+.3f}, {c.delta_r_m_s[1]:+.3f}]", c.status, c.cause or "-",
                     num(None if c.hit_error_m is None else 100 * c.hit_error_m, ".1f", "cm"), num(c.normal_error_deg, ".1f", "deg"),

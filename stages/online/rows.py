@@ -22,7 +22,7 @@ def case_row(case: OnlineCase) -> dict[str, Any]:
         "displacement_z_m": case.displacement_m[1], "updates": case.updates, "updates_flagged": case.updates_flagged,
         "first_flag": case.first_flag, "ik_qp_p99_s": case.latency.ik_qp_p99_s, "update_p99_s": case.latency.total_p99_s,
         "impact_overspeed_joints": len(case.impacts), "ball_hit": None if ball is None else ball.hit,
-        "ball_exit_speed_m_s": None if ball is None else ball.exit_speed_m_s,
+        "ball_exit_speed_m_s": None if ball is None else ball.exit_speed_m_s, "ball_aim_error_m": case.ball_aim_error_m,
         "ball_exit_elevation_deg": None if ball is None else ball.exit_elevation_deg,
         "ball_exit_azimuth_deg": None if ball is None else ball.exit_azimuth_deg,
         "after_hit_min_zmp_margin_m": None if after is None else after.min_zmp_margin_m,
