@@ -93,6 +93,7 @@ class OnlineUpdate:
     qp_time_s: float
     reference_time_s: float = field(metadata=doc("the tracker's reference update (window build and splice) [s]"))
     total_time_s: float
+    cpu_time_s: float = field(metadata=doc("the thread's CPU time over the whole update [s] (wall far above it: preempted)"))
     reference_samples: int = field(metadata=doc("control samples the reference update built"))
     acceleration_jump_rad_s2: float = field(metadata=doc("largest |Delta theta''(t_c)| of the modification [rad/s^2]"))
     planned_speed_at_hit_m_s: float = field(metadata=doc("normal speed at t_h of the plan after the update [m/s]"))

@@ -215,7 +215,7 @@ def _latency_figure(updates: list[OnlineUpdate]) -> go.Figure:
     fig = go.Figure()
     parts = {"IK": [u.ik_time_s for u in updates], "QP": [u.qp_time_s for u in updates],
              "IK + QP": [u.ik_time_s + u.qp_time_s for u in updates], "reference update": [u.reference_time_s for u in updates],
-             "whole update": [u.total_time_s for u in updates]}
+             "whole update": [u.total_time_s for u in updates], "whole update (CPU time)": [u.cpu_time_s for u in updates]}
     for name, values in parts.items():
         fig.add_trace(go.Histogram(x=[1e3 * v for v in values], name=name, opacity=0.6, nbinsx=40))
     fig.add_vline(x=1.0, line={"color": "#2ca02c", "dash": "dot"}, annotation_text="1 ms (IK + QP target)")
@@ -231,7 +231,8 @@ def _latency_html(updates: list[OnlineUpdate]) -> str:
         return missing_note(UPDATES_TOPIC)
     rows = []
     for name, key in (("IK", lambda u: u.ik_time_s), ("QP", lambda u: u.qp_time_s), ("IK + QP", lambda u: u.ik_time_s + u.qp_time_s),
-                      ("reference update", lambda u: u.reference_time_s), ("whole update", lambda u: u.total_time_s)):
+                      ("reference update", lambda u: u.reference_time_s), ("whole update", lambda u: u.total_time_s),
+                      ("whole update (CPU time)", lambda u: u.cpu_time_s)):
         v = 1e3 * np.array([key(u) for u in updates])
         rows.append([name, len(v), num(np.percentile(v, 50), ".2f"), num(np.percentile(v, 99), ".2f"), num(v.max(), ".2f")])
     return figure_html(_latency_figure(updates)) + html_table(["part", "updates", "p50 [ms]", "p99 [ms]", "max [ms]"], rows) + (
