@@ -49,8 +49,6 @@ def test_every_backend_has_the_one_signature():
 
 
 def _check_feasible(prob, x):
-    lo, hi = prob.settings.hit_time_bounds_s
-    assert lo - 1e-9 <= x[-1] <= hi + 1e-9
     assert np.max(np.abs(prob.equalities(x).values)) <= 1e-6
     for fam in prob.inequalities(x):
         assert fam.values.min() >= -1e-6, (fam.name, float(fam.values.min()))

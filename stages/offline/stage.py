@@ -1,6 +1,7 @@
-"""Stage ``offline``: the optimal swing of Sec. III, verified on a 1 kHz grid.
+"""The work of stage ``offline`` (declared in :mod:`swingopt.stages.offline`): the optimal swing of Sec. III,
+verified on a 1 kHz grid.
 
-:meth:`OfflineStage.run` is six named steps: :func:`load_inputs` (``keypose.mcap``: theta_0,
+:func:`run` is six named steps: :func:`load_inputs` (``keypose.mcap``: theta_0,
 theta_h, theta_f and the fixed soles), :func:`~swingopt.stages.offline.problem.build_problem`
 (the NLP and its families), :func:`check_feasible`, :func:`solve` (warm start, band schedule and
 exchange loop: :mod:`.exchange`), :func:`verify_swing` (every family on the dense grid:
@@ -22,18 +23,21 @@ import numpy as np
 
 from swingopt.pipeline.artefacts import ArtefactWriter
 from swingopt.pipeline.errors import SolverError
-from swingopt.pipeline.stage import Stage, StageContext
+from swingopt.pipeline.stage import StageContext
 from swingopt.robots.loader import SwingModel, build_swing_model
 from swingopt.robots.support import SolePose
 from swingopt.stages.keypose.messages import POSE_TOPIC, SUPPORT_TOPIC, KeyPose, SupportPolygon
+from swingopt.stages.offline import OfflineStage
 from swingopt.stages.offline.artefact import swing_figures, write_offline
 from swingopt.stages.offline.backends import get_backend
 from swingopt.stages.offline.config import OfflineConf
 from swingopt.stages.offline.exchange import Solution, solve_with_exchange
 from swingopt.stages.offline.families.collision import collision_pairs
-from swingopt.stages.offline.messages import CHANNELS, FamilyMargin
+from swingopt.stages.offline.messages import FamilyMargin
 from swingopt.stages.offline.problem import ProblemSettings, SwingProblem, build_problem
 from swingopt.stages.offline.verify import margin_table, verify
+
+__all__ = ["OfflineStage", "accept", "check_feasible", "load_inputs", "preflight", "run", "solve", "verify_swing"]
 
 
 @dataclass(frozen=True)
@@ -110,34 +114,25 @@ def accept(solution: Solution, margins: list[FamilyMargin], rate_hz: float, log:
                     "in /offline/solver", len(solution.warnings), len(solution.results), rate_hz)
 
 
-class OfflineStage(Stage):
-    """Optimise the swing (Eq. 9 s.t. Eqs. 10-15)."""
+def preflight(conf) -> None:
+    """Checks of the config before any stage runs: the problem settings, the extra collision pairs' links."""
+    ProblemSettings.of(conf.offline)
+    if conf.offline.extra_collision_pairs:  # unknown links fail before any stage runs
+        collision_pairs(build_swing_model(conf.robot), conf.offline)
 
-    name = "offline"
-    requires = ("keypose",)
-    config_group = "offline"
-    config_schema = OfflineConf
-    config_keys = ("robot", "keypose", "offline")
-    channels = CHANNELS
-    report = "swingopt.stages.offline.report:render_offline"
-    summary = "optimal B-spline swing, Eqs. 9-15, verified at 1 kHz"
 
-    def preflight(self, conf) -> None:
-        ProblemSettings.of(conf.offline)
-        if conf.offline.extra_collision_pairs:  # unknown links fail before any stage runs
-            collision_pairs(build_swing_model(conf.robot), conf.offline)
-
-    def run(self, ctx: StageContext, out: ArtefactWriter) -> None:
-        off = ctx.conf.offline
-        inputs = load_inputs(ctx)
-        problem = build_problem(inputs.model, inputs.key_poses, inputs.soles, off)
-        ctx.log.info("offline: %d variables, grid %d samples at %.0f Hz", problem.n_x, len(problem.grid), off.grid_rate_hz)
-        check_feasible(problem)
-        solution = solve(problem, off, ctx.log)
-        margins = verify_swing(problem, solution.x, off, ctx.log)
-        accept(solution, margins, off.verify_rate_hz, ctx.log)
-        figs = swing_figures(problem, solution.x, [s.frame for s in inputs.soles.values()], off.sample_rate_hz)
-        ctx.log.info("offline: speed at t_h = %.3f s: %.2f m/s (peak %.2f m/s at %.3f s); kinematic bound %.2f m/s (%.0f %%)",
-                     figs.hit_time_s, figs.speed_at_hit_m_s, figs.speed[figs.peak], float(figs.dense.t[figs.peak]), figs.bound.speed,
-                     100 * figs.speed_at_hit_m_s / figs.bound.speed)
-        write_offline(out, off, problem, solution, margins, figs, inputs.support, inputs.urdf)
+def run(ctx: StageContext, out: ArtefactWriter) -> None:
+    """The stage's six steps (module docstring)."""
+    off = ctx.conf.offline
+    inputs = load_inputs(ctx)
+    problem = build_problem(inputs.model, inputs.key_poses, inputs.soles, off)
+    ctx.log.info("offline: %d variables, grid %d samples at %.0f Hz", problem.n_x, len(problem.grid), off.grid_rate_hz)
+    check_feasible(problem)
+    solution = solve(problem, off, ctx.log)
+    margins = verify_swing(problem, solution.x, off, ctx.log)
+    accept(solution, margins, off.verify_rate_hz, ctx.log)
+    figs = swing_figures(problem, solution.x, [s.frame for s in inputs.soles.values()], off.sample_rate_hz)
+    ctx.log.info("offline: speed at t_h = %.3f s: %.2f m/s (peak %.2f m/s at %.3f s); kinematic bound %.2f m/s (%.0f %%)",
+                 figs.hit_time_s, figs.speed_at_hit_m_s, figs.speed[figs.peak], float(figs.dense.t[figs.peak]), figs.bound.speed,
+                 100 * figs.speed_at_hit_m_s / figs.bound.speed)
+    write_offline(out, off, problem, solution, margins, figs, inputs.support, inputs.urdf)
