@@ -154,7 +154,8 @@ def test_the_artefact_holds_every_update_case_and_sweep_cell(swept):
     rows = OnlineStage.table_rows(art)
     assert len(rows) == 1 + len(sweep.bisections[0].probes) + 4
     assert {r["kind"] for r in rows} == {"single", "bisection", "map"}
-    assert all(isinstance(r["success"], bool) and r["status"] in ("success", "validator", "hit_error", "normal_error") for r in rows)
+    assert all(isinstance(r["success"], bool) and r["case_status"] in ("success", "validator", "hit_error", "normal_error") for r in rows)
+    assert not {"job", "overrides", "status", "error"} & set(rows[0])  # swingopt-aggregate's job columns stay its own
 
 
 def test_the_online_report_renders_in_headless_chromium(swept, tmp_path):

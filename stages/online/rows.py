@@ -1,4 +1,8 @@
-"""The rows ``online.mcap`` adds to a sweep's table (``swingopt-aggregate``): one per case, flat columns."""
+"""The rows ``online.mcap`` adds to a sweep's table (``swingopt-aggregate``): one per case, flat columns.
+
+The aggregator's own job columns (``job``, ``overrides``, ``status``, ``error``) come first and are not reused here: a
+case's status is ``case_status`` (success, validator, hit_error, normal_error).
+"""
 
 from __future__ import annotations
 
@@ -15,7 +19,7 @@ def case_row(case: OnlineCase) -> dict[str, Any]:
     return {
         "method": case.method, "kind": case.kind, "direction": case.direction, "delta_r_x_m_s": case.delta_r_m_s[0],
         "delta_r_z_m_s": case.delta_r_m_s[1], "update_period_s": case.update_period_s, "last_update_s": case.last_update_s,
-        "ball": case.ball, "success": case.success, "status": case.status, "cause": case.cause,
+        "ball": case.ball, "success": case.success, "case_status": case.status, "cause": case.cause,
         "verdict_success": case.verdict.success, "verdict_cause": case.verdict.cause, "verdict_time_s": case.verdict.time_s,
         "hit_error_m": case.hit_error_m, "normal_error_deg": case.normal_error_deg, "speed_at_hit_m_s": case.speed_at_hit_m_s,
         "planned_speed_at_hit_m_s": case.planned_speed_at_hit_m_s, "displacement_x_m": case.displacement_m[0],
