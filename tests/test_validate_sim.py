@@ -3,51 +3,59 @@ collision filters, and the stabiliser's polygon geometry. Real PyBullet, no mock
 
 from __future__ import annotations
 
+import dataclasses
+from dataclasses import replace
+
 import numpy as np
 import pybullet as p
 import pytest
 import torch
+from configs import conf as composed
 
 from swingopt.pipeline.artefacts import read_artefact
 from swingopt.pipeline.config import validate
-from configs import conf as composed
 from swingopt.pipeline.errors import ConfigError
 from swingopt.robots import contact
 from swingopt.robots.dynamics import RigidBodyTree, zmp
 from swingopt.robots.support import signed_distance
+from swingopt.stages.keypose.messages import KeyPose, SupportPolygon
+from swingopt.stages.validate.config import ValidateConf
 from swingopt.stages.validate.reference import sole_poses, sole_wrenches
-from swingopt.stages.validate.run import DEFAULT_GAINS, _foot_links, candidate_pairs
-from swingopt.stages.validate.simulation import GRAVITY, SimSettings, Simulation
+from swingopt.stages.validate.settings import BallSpec, FailureLimits, ReferenceSettings, RunSpec, SimSettings, StabiliserGains, mirror
+from swingopt.stages.validate.simulation import GRAVITY, Simulation
 from swingopt.stages.validate.stabiliser import HalfPlanes, project_into
 from swingopt.stages.validate.tracking import block_inertias, joint_gains, tracking_torque
+from swingopt.stages.validate.world import candidate_pairs, foot_links
 
 
 @pytest.fixture(scope="module")
 def standing(pipeline_run, swing_model):
     """The initial key pose (feet flat on the floor) and the fixed soles, from the keypose artefact."""
     kp = read_artefact(pipeline_run / "keypose.mcap", expected_stage="keypose")
-    q0 = np.array([m["q"] for _, m in kp.messages("/keypose/poses")][0])
-    return q0, sole_poses(kp.first("/keypose/support"), swing_model)
+    q0 = np.array(kp.read("/keypose/poses", KeyPose)[0][1].q)
+    return q0, sole_poses(kp.read_first("/keypose/support", SupportPolygon), swing_model)
 
 
 def _sim(sm, pairs=(), **settings):
     km = sm.kinematics
-    return Simulation(sm.urdf, list(km.joint_names), km.root_link, _foot_links(sm), list(pairs), SimSettings(**settings))
+    return Simulation(sm.urdf, list(km.joint_names), km.root_link, foot_links(sm), list(pairs),
+                      replace(SimSettings.of(composed().validate), **settings))
 
 
 def _hold(sim, sm, q0, soles, steps):
-    """Stand in q0 with the feed-forward torques of rest plus the default PD."""
+    """Stand in q0 with the feed-forward torques of rest plus the configured PD (validate.gains)."""
     km = sm.kinematics
     tree = RigidBodyTree(km, sm.urdf)
     q = torch.as_tensor(q0)[None]
     z = torch.zeros_like(q)
     feet, _ = sole_wrenches(tree, q, z, z, soles)
     tau_ff = contact.joint_torques(tree, q, z, z, feet, {s: sp.frame for s, sp in soles.items()}, centers=soles)[0].numpy()
-    gains = joint_gains(km.joint_names, sm.desc.groups, DEFAULT_GAINS)
+    gains = joint_gains(km.joint_names, sm.desc.groups, composed().validate.gains)
     sim.reset(q0)
     for _ in range(steps):
         qj, qdj = sim.joint_state()
-        sim.apply_torques(tracking_torque(tau_ff, q0[6:], np.zeros_like(qj), qj, qdj, gains, block_inertias(gains, sim.joint_mass_matrix_inverse(qj))))
+        inertias = block_inertias(gains, sim.joint_mass_matrix_inverse(qj))
+        sim.apply_torques(tracking_torque(tau_ff, q0[6:], np.zeros_like(qj), qj, qdj, gains, inertias))
         sim.step()
     return tree
 
@@ -57,7 +65,7 @@ def test_standing_soles_carry_the_weight_and_the_measured_zmp_matches_the_model(
     with _sim(swing_model) as sim:
         tree = _hold(sim, swing_model, q0, soles, 500)
         floor = [c for c in sim.contacts() if c.other == "floor"]
-        assert {c.link for c in floor} == set(_foot_links(swing_model).values())  # only the soles touch
+        assert {c.link for c in floor} == set(foot_links(swing_model).values())  # only the soles touch
         fz = sum(c.normal_force for c in floor)
         weight = sim.total_mass() * GRAVITY
         assert sim.total_mass() == pytest.approx(swing_model.kinematics.total_mass, rel=1e-12)  # no phantom 1 kg links
@@ -130,3 +138,43 @@ def test_bad_validate_values_raise_config_errors_naming_the_key(key, value):
     with pytest.raises(ConfigError) as err:
         validate(conf)
     assert err.value.key == f"validate.{key}" and str(value if not isinstance(value, list) else value[1]) in str(err.value)
+
+
+def _names(cls) -> set[str]:
+    return {f.name for f in dataclasses.fields(cls)}
+
+
+def test_run_settings_mirror_the_config_under_its_keys_and_hold_no_defaults():
+    """RunSpec and its parts are built from conf/validate/default.yaml (no second copy of a default): the field names
+    are the config keys, no field has a default, and an override reaches the run."""
+    for cls, section in ((StabiliserGains, "stabiliser"), (FailureLimits, "limits"), (BallSpec, "ball")):
+        assert _names(cls) == _names(type(getattr(composed().validate, section))), cls
+    top = _names(ValidateConf)
+    assert _names(SimSettings) - top == {"mass_scale"} and _names(ReferenceSettings) <= top
+    own = {"label", "delay_s", "push", "ball_aim", "min_end_s"}  # the run's own, set by whoever builds the run; sim: SimSettings
+    assert _names(RunSpec) - top == own | {"sim"} and "ball" in top
+    for cls in (RunSpec, SimSettings, StabiliserGains, FailureLimits, BallSpec, ReferenceSettings):
+        assert all(f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING for f in dataclasses.fields(cls)), cls
+    v = composed("validate.limits.max_slip_m=0.07", "validate.stabiliser.k_hip=3.5", "validate.gains.legs.kp=1234",
+                 "validate.tail_s=0.2", "validate.ball.speed_m_s=12").validate
+    spec = RunSpec.of(v, "x")
+    assert (spec.limits.max_slip_m, spec.stabiliser.k_hip, spec.gains["legs"]["kp"], spec.tail_s) == (0.07, 3.5, 1234, 0.2)
+    assert mirror(BallSpec, v.ball).speed_m_s == 12 and (spec.ball, spec.push, spec.delay_s, spec.sim.mass_scale) == (None, None, 0.0, 1.0)
+    for key in _names(FailureLimits):
+        assert getattr(spec.limits, key) == getattr(v.limits, key)
+
+
+def test_the_ball_is_launched_to_meet_the_racket_face_at_t_h():
+    """plan_launch's ballistic path (gravity on) reaches the sweet spot plus (r + half the frame) n at t_h, at the
+    incoming speed against n; an explicit aim (the online stage's moved target) replaces the plan's sweet spot."""
+    from swingopt.stages.validate.ball import plan_launch
+
+    spec = mirror(BallSpec, composed().validate.ball)
+    n = np.array([0.6, 0.0, 0.8])
+    launch = plan_launch(spec, 1.3, np.array([0.5, -0.4, 1.1]), n)
+    t = spec.lead_time_s
+    g = np.array([0.0, 0.0, -GRAVITY])
+    np.testing.assert_allclose(launch.position + launch.velocity * t + 0.5 * g * t * t,
+                               [0.5, -0.4, 1.1] + (spec.radius_m + spec.face_half_thickness_m) * n, atol=1e-12)
+    np.testing.assert_allclose(launch.velocity + g * t, -spec.speed_m_s * n, atol=1e-12)
+    assert launch.time_s == pytest.approx(1.3 - t)

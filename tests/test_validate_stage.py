@@ -12,26 +12,29 @@ import os
 import re
 import subprocess
 import sys
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
+from configs import conf
 from conftest import swingopt_cmd
+from validate_plans import gentle_spline, reference_settings, run_spec
 
 from swingopt.pipeline.artefacts import read_artefact
-from configs import conf
+from swingopt.pipeline.messages import to_json
 from swingopt.robots.loader import build_swing_model
+from swingopt.stages.offline.messages import BSplineMessage, SupportPolygon, SwingSample
+from swingopt.stages.validate.friction import plan_friction
+from swingopt.stages.validate.messages import CHANNELS, ValidateRun, ValidateSummary
 from swingopt.stages.validate.reference import build_reference, sole_poses
-from swingopt.stages.validate.run import RunSpec, simulate
-from swingopt.stages.validate.stage import plan_friction
+from swingopt.stages.validate.run import simulate
+from swingopt.stages.validate.settings import BallSpec, mirror
 
 SMALL = (
     "stages=[offline]", "offline.n_ctrl=11", "offline.grid_rate_hz=10", "offline.sole_band_m=1e-3", "offline.sole_band_rad=2e-3",
     "offline.band_schedule=[]", "offline.max_sole_drift_m=5e-3", "offline.max_sole_drift_rad=1e-2", "offline.refinements=5",
     "offline.sample_rate_hz=100", "offline.render=false", "keypose.render=false",
 )
-QUIET = dict(progress_every_s=0.0)
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -55,16 +58,22 @@ def plans(tmp_path_factory) -> dict[str, Path]:
     procs = {name: subprocess.Popen([sys.executable, "-m", "swingopt.pipeline.cli", f"hydra.run.dir={base / name}", *SMALL, *extra],
                                     cwd=base, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
              for name, extra in runs.items()}
-    for name, proc in procs.items():
+    for proc in procs.values():
         out, _ = proc.communicate(timeout=900)
         assert proc.returncode == 0, out[-3000:]
     return {name: base / name / "offline.mcap" for name in runs}
 
 
-def _load(path: Path, time_scale: float = 1.0):
+def _read(path: Path):
+    """The swing model, the plan's spline and its soles of an offline.mcap (typed reads)."""
     art = read_artefact(path, expected_stage="offline")
     sm = build_swing_model(conf().robot, urdf=art.attachments["robot.urdf"].decode())
-    return sm, build_reference(sm, art.first("/offline/spline"), sole_poses(art.first("/offline/support"), sm), time_scale=time_scale)
+    return art, sm, art.read_first("/offline/spline", BSplineMessage), sole_poses(art.read_first("/offline/support", SupportPolygon), sm)
+
+
+def _load(path: Path, time_scale: float = 1.0):
+    _, sm, spline, soles = _read(path)
+    return sm, build_reference(sm, spline, soles, reference_settings(time_scale=time_scale))
 
 
 @pytest.fixture(scope="module")
@@ -73,16 +82,10 @@ def small(plans):
 
 
 def gentle_plan(path: Path):
-    """The small plan's initial pose held still, with the racket arm's shoulder moving 0.3 rad and back."""
-    art = read_artefact(path, expected_stage="offline")
-    sm = build_swing_model(conf().robot, urdf=art.attachments["robot.urdf"].decode())
-    spline = dict(art.first("/offline/spline"))
-    q0 = np.array(art.first("/offline/samples")["q"])  # q(0) (the first control point is not: unclamped knots)
-    ctrl = np.tile(q0, (8, 1))
-    for name, amp in (("RARM_JOINT0", 0.3), ("RARM_JOINT1", 0.15)):
-        ctrl[3:5, sm.kinematics.index(name)] += amp
-    spline.update(n_ctrl=8, control_points=ctrl.tolist(), hit_time_s=0.9)  # the arm moving fastest
-    return sm, build_reference(sm, spline, sole_poses(art.first("/offline/support"), sm))
+    """The small plan's q(0) held still, with the racket arm's shoulder moving 0.3 rad and back."""
+    art, sm, _, soles = _read(path)
+    q0 = np.array(art.read("/offline/samples", SwingSample)[0][1].q)  # q(0) (the first control point is not: unclamped knots)
+    return sm, build_reference(sm, gentle_spline(sm, q0), soles, reference_settings())
 
 
 @pytest.fixture(scope="module")
@@ -93,48 +96,48 @@ def gentle(plans):
 @pytest.fixture(scope="module")
 def nominal(small):
     sm, ref = small
-    return simulate(sm, ref, RunSpec(**QUIET))
+    return simulate(sm, ref, run_spec())
 
 
 def test_gentle_plan_succeeds_and_tracks_the_racket(gentle):
     sm, ref = gentle
-    res = simulate(sm, ref, RunSpec(**QUIET))
+    res = simulate(sm, ref, run_spec())
     s = res.summary
     assert res.verdict.success, res.verdict
     assert res.verdict.cause is None and res.failures == [] and res.self_contacts == [] and res.non_sole_contacts == []
-    assert abs(s["speed_at_hit_m_s"] - s["speed_at_hit_plan_m_s"]) < 0.05 * max(s["speed_at_hit_plan_m_s"], 1.0)
-    assert s["racket_error_at_hit_m"] < 0.01
-    assert s["min_zmp_margin_m"] > 0.02 and max(s["max_slip_m"].values()) < 1e-3
-    assert s["simulated_s"] == pytest.approx(ref.duration_s + 0.5, abs=1.5e-3)  # the whole swing and the hold
+    assert abs(s.speed_at_hit_m_s - s.speed_at_hit_plan_m_s) < 0.05 * max(s.speed_at_hit_plan_m_s, 1.0)
+    assert s.racket_error_at_hit_m < 0.01
+    assert s.min_zmp_margin_m > 0.02 and max(s.max_slip_m.values()) < 1e-3
+    assert s.simulated_s == pytest.approx(ref.duration_s + conf().validate.hold_s, abs=1.5e-3)  # the whole swing and the hold
 
 
 def test_the_ball_rebounds_off_the_racket_between_the_free_and_the_clamped_racket(gentle):
     """Ball (57 g, e = 0.75) at 10 m/s onto the nearly still racket face at t_h: it leaves along the face normal with
     a normal speed ratio between a free racket's, (e M - m) / (M + m) with M = 0.3 kg, and a clamped racket's, e."""
-    from swingopt.stages.validate.ball import BallSpec
-
     sm, ref = gentle
-    res = simulate(sm, ref, RunSpec(ball=BallSpec(), min_end_s=ref.hit_time_s + 0.3, **QUIET))
+    ball = mirror(BallSpec, conf().validate.ball)
+    res = simulate(sm, ref, run_spec(ball=ball, min_end_s=ref.hit_time_s + 0.3))
     b, n = res.ball, ref.normal[ref.index(ref.hit_time_s)]
     assert res.verdict.success, res.verdict
-    assert b["hit"] and abs(b["touched_at_s"] - ref.hit_time_s) < 0.005
-    v_in, v_out = np.array(b["incoming_velocity_m_s"]), np.array(b["exit_velocity_m_s"])
+    assert b.hit and abs(b.touched_at_s - ref.hit_time_s) < 0.005
+    v_in, v_out = np.array(b.incoming_velocity_m_s), np.array(b.exit_velocity_m_s)
     ratio = -(v_out @ n) / (v_in @ n)
-    m, big_m, e = 0.057, 0.3, 0.75
+    m, big_m, e = ball.mass_kg, 0.3, ball.restitution
+    assert (m, e) == (0.057, 0.75)
     assert (e * big_m - m) / (big_m + m) < ratio < e, ratio
-    assert np.dot(b["exit_direction"], n) > 0.99
-    after = res.summary["after_hit"]
-    assert max(after["slip_m"].values()) < 1e-3 and after["min_zmp_margin_m"] > 0.02
+    assert np.dot(b.exit_direction, n) > 0.99
+    after = res.summary.after_hit
+    assert max(after.slip_m.values()) < 1e-3 and after.min_zmp_margin_m > 0.02
 
 
 def test_runs_are_identical_bit_for_bit(gentle):
     sm, ref = gentle
-    spec = RunSpec(settle_s=0.1, hold_s=0.0, **QUIET)
+    spec = run_spec(settle_s=0.1, hold_s=0.0)
     a, b = simulate(sm, ref, spec), simulate(sm, ref, spec)
     assert a.arrays.keys() == b.arrays.keys()
     for key in a.arrays:
         assert a.arrays[key].tobytes() == b.arrays[key].tobytes(), key
-    assert json.dumps(a.summary, sort_keys=True) == json.dumps(b.summary, sort_keys=True)
+    assert json.dumps(to_json(a.summary), sort_keys=True) == json.dumps(to_json(b.summary), sort_keys=True)
 
 
 def test_the_small_swing_is_judged_to_slip(small, nominal):
@@ -146,7 +149,7 @@ def test_the_small_swing_is_judged_to_slip(small, nominal):
     assert 0.5 < res.verdict.time_s < ref.hit_time_s
     # the controller-independent certificate agrees: the planned wrench needs more friction than the floor's 0.8
     fr = plan_friction(sm, ref, 0.8)
-    assert fr["max_mu"] > 1.2 and fr["first_above_s"] is not None and fr["above_floor_s"] > 0.1
+    assert fr.max_mu > 1.2 and fr.first_above_s is not None and fr.above_floor_s > 0.1
 
 
 def test_the_cone_split_sums_to_the_planned_wrench(small):
@@ -156,17 +159,20 @@ def test_the_cone_split_sums_to_the_planned_wrench(small):
 
     from swingopt.robots import contact
     from swingopt.robots.dynamics import RigidBodyTree
-    from swingopt.stages.validate.reference import SPLIT_RATE_HZ, cone_split
+    from swingopt.stages.validate.reference import SPLIT_RATE_HZ, cone_split, split_grid
 
     sm, ref = small
     tree = RigidBodyTree(sm.kinematics, sm.urdf)
     q, qd, qdd = (torch.as_tensor(a) for a in (ref.q, ref.qd, ref.qdd))
-    feet, share = cone_split(tree, q, qd, qdd, ref.soles, {s: sm.desc.soles[s] for s in ref.soles}, 0.8, ref.t)
+    step = int(round(1000 / SPLIT_RATE_HZ))
+    grid = split_grid(0, len(ref.t), len(ref.t), step)
+    assert grid[0] == 0 and grid[-1] == len(ref.t) - 1 and set(np.diff(grid[:-1])) == {step}
+    feet, share = cone_split(tree, q, qd, qdd, ref.soles, {s: sm.desc.soles[s] for s in ref.soles}, 0.8, ref.t, grid)
     with torch.no_grad():
         f, n = contact.ground_wrench(tree, q, qd, qdd)
     fr = plan_friction(sm, ref, 0.8)
-    k = np.arange(0, len(ref.t), int(round(1000 / SPLIT_RATE_HZ)))
-    inside = np.interp(ref.t[k], fr["t"], np.nan_to_num(fr["mu"], posinf=9.0)) < 0.75
+    k = np.arange(0, len(ref.t), step)
+    inside = np.interp(ref.t[k], fr.t, [9.0 if m is None else m for m in fr.mu]) < 0.75
     assert inside.sum() > 50
     total_f = (feet["left"][0] + feet["right"][0]).numpy()[k]
     total_n = sum(feet[s][1].numpy()[k] + np.cross(ref.soles[s].position, feet[s][0].numpy()[k]) for s in ref.soles)
@@ -180,31 +186,32 @@ def test_an_optimised_friction_limited_plan_succeeds(plans):
     """The small problem with the contact wrench cone (mu 0.7): the certificate holds it within the floor's 0.8, and
     PyBullet runs it without fall, slip or self-collision at the planned speed; with the feed-forward's old CoP split
     (each sole's share of the yaw moment) the same plan misses, and 30 % faster it slips."""
-    sm, ref = _load(plans["cwc"])
+    _, sm, spline, soles = _read(plans["cwc"])
+    ref = build_reference(sm, spline, soles, reference_settings())
     fr = plan_friction(sm, ref, 0.8)
-    assert fr["max_mu"] <= 0.71 and fr["first_above_s"] is None
-    res = simulate(sm, ref, RunSpec(**QUIET))
+    assert fr.max_mu <= 0.71 and fr.first_above_s is None
+    res = simulate(sm, ref, run_spec())
     s = res.summary
     assert res.verdict.success, res.verdict
-    assert abs(s["speed_error_at_hit"]) < 0.05 and s["speed_at_hit_m_s"] > 8.0
-    assert s["min_zmp_margin_m"] > 0 and not res.self_contacts and max(s["max_slip_m"].values()) < 0.01
-    cop = build_reference(sm, read_artefact(plans["cwc"]).first("/offline/spline"), ref.soles, split="cop")
-    assert not simulate(sm, cop, RunSpec(**QUIET)).verdict.success
-    _, fast = _load(plans["cwc"], time_scale=1.3)
-    assert simulate(sm, fast, RunSpec(**QUIET)).verdict.cause == "slip"
+    assert abs(s.speed_error_at_hit) < 0.05 and s.speed_at_hit_m_s > 8.0
+    assert s.min_zmp_margin_m > 0 and not res.self_contacts and max(s.max_slip_m.values()) < 0.01
+    cop = build_reference(sm, spline, soles, reference_settings(feedforward_split="cop"))
+    assert not simulate(sm, cop, run_spec()).verdict.success
+    fast = build_reference(sm, spline, soles, reference_settings(time_scale=1.3))
+    assert simulate(sm, fast, run_spec()).verdict.cause == "slip"
 
 
 def test_the_gentle_plan_needs_little_friction(gentle):
     sm, ref = gentle
     fr = plan_friction(sm, ref, 0.8)
-    assert fr["max_mu"] < 0.2 and fr["first_above_s"] is None and fr["above_floor_s"] == 0.0
-    assert len(fr["t"]) == len(fr["mu"]) == int(round(ref.duration_s * 50)) + 1
+    assert fr.max_mu < 0.2 and fr.first_above_s is None and fr.above_floor_s == 0.0
+    assert len(fr.t) == len(fr.mu) == int(round(ref.duration_s * 50)) + 1
 
 
 def test_a_30_percent_faster_swing_fails_earlier(small, nominal, plans):
     sm, _ = small
     _, fast = _load(plans["soles"], time_scale=1.3)
-    res = simulate(sm, fast, RunSpec(**QUIET))
+    res = simulate(sm, fast, run_spec())
     assert fast.duration_s == pytest.approx(2.0, abs=1e-3)
     assert res.verdict.cause == "slip" and res.verdict.time_s < nominal.verdict.time_s
 
@@ -212,45 +219,48 @@ def test_a_30_percent_faster_swing_fails_earlier(small, nominal, plans):
 def test_without_the_stabiliser_the_swing_also_slips(small):
     """Documented result: the stabiliser cannot create friction; switched off, the named cause is the same."""
     sm, ref = small
-    res = simulate(sm, ref, replace(RunSpec(**QUIET), stabiliser=replace(RunSpec().stabiliser, enabled=False)))
+    res = simulate(sm, ref, run_spec("validate.stabiliser.enabled=false"))
     assert res.verdict.cause == "slip"
 
 
 def test_a_plan_without_the_feet_constraint_is_rejected(plans):
     sm, ref = _load(plans["no_soles"])
-    res = simulate(sm, ref, RunSpec(**QUIET))
+    res = simulate(sm, ref, run_spec())
     assert res.verdict.cause in ("slip", "zmp_outside", "fall") and res.verdict.time_s < 0.6, res.verdict
 
 
 def test_stage_writes_the_documented_artefact_and_report(plans, tmp_path):
     run = tmp_path / "run"
-    proc = swingopt_cmd(f"hydra.run.dir={run}", "stages=[validate]", f"inputs.offline={plans['soles']}",
-                        "validate.robustness.enabled=true", "validate.robustness.mass_scales=[1.1]", "validate.robustness.friction_mus=[1.0]",
-                        "validate.robustness.delays_s=[0.005]", "validate.robustness.push_forces_n=[50]", cwd=tmp_path, timeout=600)
+    small = [x for x in SMALL if not x.startswith("stages=")]  # the config the plan was made under
+    proc = swingopt_cmd(f"hydra.run.dir={run}", "stages=[validate]", f"inputs.offline={plans['soles']}", *small,
+                        "validate.robustness.enabled=true", "validate.robustness.mass_scales=[1.1]",
+                        "validate.robustness.friction_mus=[1.0]", "validate.robustness.delays_s=[0.005]",
+                        "validate.robustness.push_forces_n=[50]", cwd=tmp_path, timeout=600)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     assert "validate [nominal]: FAILURE slip" in proc.stdout + proc.stderr
     art = read_artefact(run / "validate.mcap", expected_stage="validate")
-    assert {"/validate/summary", "/validate/samples", "/validate/runs", "/validate/compare", "/validate/robustness",
-            "/validate/support", "/tf", "/robot/scene"} <= set(art.channels)
-    summary = art.first("/validate/summary")
-    assert summary["verdict"]["cause"] == "slip" and summary["verdict"]["success"] is False
-    assert summary["plan"]["friction"]["max_mu"] > summary["plan"]["friction"]["floor_mu"] == 0.8
-    assert set(summary["variants"]) == {"nominal", "stabiliser_off", "ball"}
-    assert len(summary["kept_pairs"]) > 100 and summary["realtime_factor"] > 0
-    samples = [m for _, m in art.messages("/validate/samples")]
-    assert len(samples[0]["q"]) == 39 and len(samples[0]["tau_ratio"]) == 33
-    assert samples[1]["t"] - samples[0]["t"] == pytest.approx(0.002)  # 500 Hz
-    assert max(abs(r) for m in samples for r in m["tau_ratio"]) <= 1.0 + 1e-12  # applied torques respect the peaks
-    runs = [m for _, m in art.messages("/validate/runs")]
-    assert [r["kind"] for r in runs] == ["nominal", "variant", "variant"] + ["robustness"] * 4
-    ball = next(r for r in runs if r["label"] == "ball")["ball"]
-    assert ball["spec"]["mass_kg"] == 0.057 and ball["spec"]["radius_m"] == 0.033
-    rob = art.first("/validate/robustness")
-    assert rob["runs"] == 4 and set(rob["families"]) == {"mass", "friction", "delay", "push"}
+    assert {"/tf", "/robot/scene"} | set(CHANNELS) == set(art.channels)
+    typed = {topic: art.read(topic, cls) for topic, cls in CHANNELS.items()}  # every message follows its dataclass
+    summary = art.read_first("/validate/summary", ValidateSummary)
+    assert summary.verdict.cause == "slip" and summary.verdict.success is False
+    assert summary.plan.friction.max_mu > summary.plan.friction.floor_mu == 0.8
+    assert set(summary.variants) == {"nominal", "stabiliser_off", "ball"}
+    assert len(summary.kept_pairs) > 100 and summary.realtime_factor > 0
+    samples = [m for _, m in typed["/validate/samples"]]
+    assert len(samples[0].q) == 39 and len(samples[0].tau_ratio) == 33
+    assert samples[1].t - samples[0].t == pytest.approx(0.002)  # 500 Hz
+    assert max(abs(r) for m in samples for r in m.tau_ratio) <= 1.0 + 1e-12  # applied torques respect the peaks
+    runs = [m for _, m in art.read("/validate/runs", ValidateRun)]
+    assert [r.kind for r in runs] == ["nominal", "variant", "variant"] + ["robustness"] * 4
+    ball = next(r for r in runs if r.label == "ball").ball
+    assert ball.spec.mass_kg == 0.057 and ball.spec.radius_m == 0.033
+    (_, rob), = typed["/validate/robustness"]
+    assert rob.runs == 4 and set(rob.families) == {"mass", "friction", "delay", "push"}
     assert "validate_strip.png" in art.attachments and art.attachments["validate_strip.png"][:4] == b"\x89PNG"
     html = (run / "report.html").read_text()
     assert "PyBullet validation: failure (slip)" in html and "Robustness" in html and "successes / runs" in html
     assert "Friction the plan needs" in html and "the plan must slip or tip" in html
+    assert 'class="note malformed"' not in html and "does not follow" not in html  # every part of every section rendered
     from test_report_browser import _rendered_plots, _run_chromium  # the browser check of the report tests
 
     n_figures = html.count('class="plotly-graph-div"')
@@ -259,3 +269,26 @@ def test_stage_writes_the_documented_artefact_and_report(plans, tmp_path):
     errors = re.search(r'<pre id="js-errors">(.*?)</pre>', dom, re.S)
     assert errors is not None and errors.group(1).strip() == "", errors.group(1) if errors else dom[:500]
     assert _rendered_plots(dom) == n_figures
+
+
+def test_docs_name_every_field_of_the_validate_messages():
+    """docs/artefacts.md's validate.mcap table names each channel's schema and every field of its dataclass; the
+    paragraphs below it name every field of the run summary, the ball record and the impacts."""
+    import dataclasses
+
+    from swingopt.pipeline.messages import schema_name
+    from swingopt.stages.validate.messages import BallRecord, Impact, RunSummary
+
+    text = (Path(__file__).parents[1] / "docs" / "artefacts.md").read_text()
+    section = text[text.index("### validate.mcap"):]
+    rows = {line.split("|")[1].strip().strip("`"): line for line in section.splitlines() if line.startswith("| `/validate/")}
+    assert set(rows) == set(CHANNELS)
+    for topic, cls in CHANNELS.items():
+        assert f"`{schema_name(cls)}`" in rows[topic], topic
+        if topic != "/validate/support":
+            missing = [f.name for f in dataclasses.fields(cls) if f"`{f.name}`" not in rows[topic]]
+            assert not missing, (topic, missing)
+    for cls, start in ((RunSummary, "`summary` figures"), (BallRecord, "`ball` (`BallRecord`"), (Impact, "`impacts` (`Impact`")):
+        paragraph = section[section.index(start):].split("\n\n")[0]
+        missing = [f.name for f in dataclasses.fields(cls) if f"`{f.name}`" not in paragraph]
+        assert not missing, (cls.__name__, missing)

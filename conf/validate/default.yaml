@@ -36,6 +36,7 @@ limits:                     # failure thresholds (stages/validate/measure.py)
   max_saturation_s: 0.05
   velocity_tolerance: 0.10
   max_overspeed_s: 0.02
+  impact_window_s: 0.05     # overspeed starting within 50 ms of the ball's contact: impact_overspeed (not a failure)
   max_racket_error_m: 0.05
   max_speed_error: 0.05
   lift_threshold_m: 0.002
@@ -46,6 +47,7 @@ ball:
   restitution: 0.75
   speed_m_s: 10.0
   lead_time_s: 0.15
+  face_half_thickness_m: 0.01
 robustness:
   enabled: false
   mass_scales: [0.9, 1.1]
@@ -55,6 +57,8 @@ robustness:
   push_duration_s: 0.1
 collision_scope: all        # all: every candidate pair; plan: only robot.yaml collision_pairs (Eq. 13)
 stop_on_failure: true
+tail_s: 0.1                 # a run goes on this long after its first failure
+model_period_s: 0.01        # the PD's group inertias refreshed from the mass matrix every 10 ms
 sample_rate_hz: 500.0
 progress_every_s: 0.5
 render: true

@@ -1,8 +1,13 @@
 """Stage ``validate``: does the planned swing survive PyBullet physics with a ZMP stabiliser?
 
-Modules, one concept each: :mod:`.simulation` (client, floor, robot, filters, motors),
-:mod:`.reference` (the plan at 1 kHz, feed-forward torques), :mod:`.tracking` (joint PD),
-:mod:`.stabiliser` (Kajita-style ZMP stabiliser), :mod:`.measure` (measurements, failure
-checks, verdict), :mod:`.ball` (tennis ball), :mod:`.run` (one run), :mod:`.robustness`
-(perturbed re-runs), :mod:`.pictures` (snapshot strip, GIF) and :mod:`.stage` (the artefact).
+Modules, one concept each: :mod:`.config` (the config schema), :mod:`.settings` (the run's settings,
+built from the config), :mod:`.reference` (the plan at 1 kHz, feed-forward torques; whole or from t_c on),
+:mod:`.live` (a reference that changes while the run goes: the hook interface of the online stage),
+:mod:`.simulation` (client, floor, robot, filters, motors), :mod:`.world` (one run's world: collision pairs,
+ball), :mod:`.tracking` (joint PD), :mod:`.stabiliser` (Kajita-style ZMP stabiliser), :mod:`.measure`
+(failure checks, verdict), :mod:`.ball` (tennis ball), :mod:`.control` (one control step), :mod:`.summary`
+(a run's figures), :mod:`.run` (one run: :func:`~.run.simulate`), :mod:`.robustness` (perturbed re-runs),
+:mod:`.friction` (the plan's friction certificate), :mod:`.pictures` (snapshot strip, GIF), :mod:`.messages`
+(the artefact's message types), :mod:`.artefact` (what the stage writes), :mod:`.report` (its report section)
+and :mod:`.stage` (the stage).
 """

@@ -21,22 +21,12 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet as p
 
+from swingopt.stages.validate.reference import Reference
+from swingopt.stages.validate.settings import BallAim, BallSpec
 from swingopt.stages.validate.simulation import GRAVITY, Simulation
 
 PARK = (50.0, 50.0, 0.5)
 """Where the ball waits before its launch, far from the robot [m]."""
-
-
-@dataclass(frozen=True)
-class BallSpec:
-    """Tennis ball and its incoming path (``validate.ball``)."""
-
-    mass_kg: float = 0.057
-    radius_m: float = 0.033
-    restitution: float = 0.75
-    speed_m_s: float = 10.0  # incoming speed at t_h [m/s]
-    lead_time_s: float = 0.15  # launched this long before t_h [s]
-    face_half_thickness_m: float = 0.01  # half the racket frame thickness [m]
 
 
 @dataclass(frozen=True)
@@ -58,6 +48,15 @@ def plan_launch(spec: BallSpec, hit_time_s: float, sweet_spot: np.ndarray, norma
     p_hit = np.asarray(sweet_spot, float) + (spec.radius_m + spec.face_half_thickness_m) * n
     v_hit = -spec.speed_m_s * n
     return BallLaunch(hit_time_s - t, p_hit - v_hit * t + 0.5 * g * t * t, v_hit - g * t, p_hit, v_hit)
+
+
+def aim(spec: BallSpec, ref: Reference, at: BallAim | None) -> BallLaunch:
+    """The launch that meets ``at`` at t_h, or (None) the sweet spot and face normal of the plan ``ref`` at its t_h
+    (the live plan as it is at the launch)."""
+    if at is not None:
+        return plan_launch(spec, ref.hit_time_s, np.asarray(at.sweet_spot_m, float), np.asarray(at.normal, float))
+    k_h = ref.index(ref.hit_time_s)
+    return plan_launch(spec, ref.hit_time_s, ref.sweet_spot[k_h], ref.normal[k_h])
 
 
 class Ball:

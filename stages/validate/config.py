@@ -41,6 +41,7 @@ class ValidateLimitsConf:
     max_saturation_s: float = number(gt=0.0, le=10.0, doc="torque clipping that fails the run [s]")
     velocity_tolerance: float = number(gt=0.0, le=10.0, doc="allowed overspeed as a fraction of the limit")
     max_overspeed_s: float = number(gt=0.0, le=10.0, doc="overspeed that fails the run [s]")
+    impact_window_s: float = number(ge=0.0, le=1.0, doc="overspeed starting this soon after the ball's contact is impact_overspeed [s]")
     max_racket_error_m: float = number(gt=0.0, le=1.0, doc="sweet-spot error at t_h that fails the run [m]")
     max_speed_error: float = number(gt=0.0, le=10.0, doc="relative speed error at t_h that fails the run")
     lift_threshold_m: float = number(gt=0.0, le=0.1, doc="toe / heel height that counts as lift-off [m]")
@@ -55,6 +56,7 @@ class BallConf:
     restitution: float = number(gt=0.0, le=1.0, doc="coefficient of restitution e")
     speed_m_s: float = number(gt=0.0, le=100.0, doc="incoming speed at t_h [m/s]")
     lead_time_s: float = number(gt=0.0, le=2.0, doc="launched this long before t_h [s]")
+    face_half_thickness_m: float = number(ge=0.0, le=0.1, doc="half the racket frame thickness: the ball meets the face this far out [m]")
 
 
 @dataclass
@@ -90,6 +92,8 @@ class ValidateConf:
     robustness: RobustnessConf = section(RobustnessConf)
     collision_scope: str = choice("all", "plan", doc="all: every candidate pair; plan: robot.yaml collision_pairs only")
     stop_on_failure: bool = flag("end a run shortly after its first failure")
+    tail_s: float = number(ge=0.0, le=10.0, doc="a run goes on this long after its first failure [s]")
+    model_period_s: float = number(gt=0.0, le=1.0, doc="refresh period of the PD's group inertias (mass matrix) [s]")
     sample_rate_hz: float = number(gt=0.0, le=1e4, doc="rate of /validate/samples [Hz]")
     progress_every_s: float = number(ge=0.0, le=1e3, doc="progress line every this many simulated seconds (0: never)")
     render: bool = flag("snapshot strip")

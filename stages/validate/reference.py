@@ -28,6 +28,9 @@ vectorised over the whole swing, before the simulation starts:
 
 from __future__ import annotations
 
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,23 +38,38 @@ import torch
 
 from swingopt.robots import contact
 from swingopt.robots.assembly import SWEET_SPOT_FRAME
+from swingopt.robots.bspline import UniformBSpline
 from swingopt.robots.dynamics import RigidBodyTree, center_of_mass, zmp
 from swingopt.robots.loader import SwingModel
 from swingopt.robots.rotations import rpy_to_matrix
 from swingopt.robots.support import SolePose
-from swingopt.robots.bspline import UniformBSpline
+from swingopt.robots.wrench_cone import distribute_wrench
+from swingopt.stages.keypose.messages import SupportPolygon as SupportMessage
+from swingopt.stages.offline.messages import BSplineMessage
+from swingopt.stages.validate.settings import ReferenceSettings
 
 SIDES = ("left", "right")
 ROOT_OFFSET_DOFS = (0, 1, 3, 4)
 """Root DoFs the stabiliser offsets: x, y, roll, pitch."""
+SAMPLED = ("t", "q", "qd", "qdd", "tau_ff", "zmp", "com", "com_velocity", "left_share", "sweet_spot", "normal",
+           "normal_speed", "root_z_axis")
+"""The per-sample arrays of a :class:`Reference` (first axis: sample); ``leg_map`` holds one more per side."""
+SPLITS = ("cone", "cop")
+"""How the feed-forward splits the planned ground wrench between the soles (``validate.feedforward_split``)."""
+SPLIT_RATE_HZ = 50.0
+"""Rate of the ``cone`` split's QPs; linear interpolation in between [Hz]."""
 
 
 @dataclass(frozen=True)
 class Reference:
-    """The plan sampled at the control rate (N samples, t[0] = 0).
+    """The plan sampled at the control rate: samples ``start`` .. ``start + N - 1`` of the whole swing.
+
+    A whole plan has ``start`` 0 and t[0] = 0; :func:`build_reference` with ``from_time`` gives the samples from
+    t_c on (``start`` > 0), which :meth:`~swingopt.stages.validate.live.LiveReference.splice` puts into a running
+    simulation.
 
     Attributes:
-        t: (N,) times [s].
+        t: (N,) times [s] of the swing (t = (start + i) dt).
         q, qd, qdd: (N, 39) configuration and its derivatives (root convention of offline.mcap).
         tau_ff: (N, 33) feed-forward joint torques [N m], model joint order.
         zmp: (N, 2) planned ZMP [m].
@@ -59,13 +77,15 @@ class Reference:
         left_share: (N,) left sole's share of the vertical contact force.
         sweet_spot: (N, 3) planned sweet-spot position [m]; normal (N, 3) face normal.
         normal_speed: (N,) planned n^T J qd [m/s].
-        leg_joints: {side: (6,) indices into the 33 joints}.
-        leg_map: {side: (N, 6, 4)} root offset -> leg joint offsets.
         root_z_axis: (N, 3) the planned root link's z axis (for the tilt check).
+        leg_map: {side: (N, 6, 4)} root offset -> leg joint offsets.
+        leg_joints: {side: (6,) indices into the 33 joints}.
         hit_time_s: t_h of the (time-scaled) plan [s].
         duration_s: t_f of the (time-scaled) plan [s].
         time_scale: s.
         soles: the fixed sole poses of the plan.
+        start: index of the first sample in the whole plan.
+        time_step_s: the sample step dt [s].
     """
 
     t: np.ndarray
@@ -80,17 +100,39 @@ class Reference:
     sweet_spot: np.ndarray
     normal: np.ndarray
     normal_speed: np.ndarray
-    leg_joints: dict[str, np.ndarray]
-    leg_map: dict[str, np.ndarray]
     root_z_axis: np.ndarray
+    leg_map: dict[str, np.ndarray]
+    leg_joints: dict[str, np.ndarray]
     hit_time_s: float
     duration_s: float
     time_scale: float
     soles: dict[str, SolePose]
+    start: int
+    time_step_s: float
+
+    @property
+    def stop(self) -> int:
+        """Index (in the whole plan) one past the last sample."""
+        return self.start + len(self.t)
 
     def index(self, t: float) -> int:
-        """Sample index nearest to time ``t`` [s]."""
-        return int(np.clip(round(t / (self.t[1] - self.t[0])), 0, len(self.t) - 1))
+        """Index into these samples of the sample nearest to swing time ``t`` [s] (clipped to them)."""
+        return int(np.clip(round(t / self.time_step_s) - self.start, 0, len(self.t) - 1))
+
+    def window(self, first: int, stop: int | None = None) -> Reference:
+        """A copy of the samples ``first`` .. ``stop - 1`` (indices of the whole plan; ``stop`` None: to the end)."""
+        stop = self.stop if stop is None else stop
+        if not self.start <= first < stop <= self.stop:
+            raise ValueError(f"samples {first}..{stop - 1} are not within {self.start}..{self.stop - 1}")
+        sl = slice(first - self.start, stop - self.start)
+        arrays = {name: getattr(self, name)[sl].copy() for name in SAMPLED}
+        return Reference(**arrays, leg_map={s: m[sl].copy() for s, m in self.leg_map.items()}, leg_joints=self.leg_joints,
+                         hit_time_s=self.hit_time_s, duration_s=self.duration_s, time_scale=self.time_scale,
+                         soles=self.soles, start=first, time_step_s=self.time_step_s)
+
+    def copy(self) -> Reference:
+        """A copy with arrays of its own."""
+        return self.window(self.start)
 
 
 def sole_wrenches(tree: RigidBodyTree, q: torch.Tensor, qd: torch.Tensor, qdd: torch.Tensor,
@@ -128,10 +170,11 @@ def sole_wrenches(tree: RigidBodyTree, q: torch.Tensor, qd: torch.Tensor, qdd: t
     return out, a
 
 
-def sole_poses(support: dict, sm: SwingModel) -> dict[str, SolePose]:
+def sole_poses(support: SupportMessage, sm: SwingModel) -> dict[str, SolePose]:
     """The plan's fixed sole poses from a ``swingopt.SupportPolygon`` message."""
-    return {side: SolePose(side, sm.desc.soles[side].frame, np.array(support[f"{side}_sole"]["xyz"], float),
-                           float(support[f"{side}_sole"]["yaw_rad"])) for side in SIDES}
+    soles = {"left": support.left_sole, "right": support.right_sole}
+    return {side: SolePose(side, sm.desc.soles[side].frame, np.array(soles[side].xyz, float), float(soles[side].yaw_rad))
+            for side in SIDES}
 
 
 def leg_joint_indices(sm: SwingModel) -> dict[str, np.ndarray]:
@@ -140,104 +183,193 @@ def leg_joint_indices(sm: SwingModel) -> dict[str, np.ndarray]:
     return {side: np.array([names.index(j) for j in sm.desc.groups[f"{side}_leg"]]) for side in SIDES}
 
 
-SPLITS = ("cone", "cop")
-"""How the feed-forward splits the planned ground wrench between the soles (``validate.feedforward_split``)."""
-SPLIT_RATE_HZ = 50.0
-"""Rate of the ``cone`` split's QPs; linear interpolation in between [Hz]."""
+@contextmanager
+def _timed(timings: dict[str, float] | None, part: str) -> Iterator[None]:
+    """Add the wall time of the block to ``timings[part]`` [s] (nothing when ``timings`` is None)."""
+    t0 = time.perf_counter()
+    yield
+    if timings is not None:
+        timings[part] = timings.get(part, 0.0) + time.perf_counter() - t0
+
+
+@dataclass(frozen=True)
+class SampleRange:
+    """Which samples of the whole plan one build computes.
+
+    Attributes:
+        n: samples of the whole plan (t_f / s at 1 / dt, both ends included).
+        first, stop: the samples asked for (``first`` .. ``stop - 1``).
+        lo, hi: the samples evaluated: one more on each side where there is one (the COM velocity's central
+            difference) and the ``cone`` split's QP samples around them (:func:`split_grid`).
+    """
+
+    n: int
+    first: int
+    stop: int
+    lo: int
+    hi: int
+
+
+def split_grid(first: int, stop: int, n: int, step: int) -> np.ndarray:
+    """The ``cone`` split's QP samples (every ``step``-th of the whole plan, and its last) that bracket ``first`` ..
+    ``stop - 1``, so a window interpolates between the same QP solutions as the whole plan."""
+    grid = np.unique(np.r_[np.arange(0, n, step), n - 1])
+    lo = grid[int(np.searchsorted(grid, first, side="right")) - 1]
+    hi = grid[min(int(np.searchsorted(grid, stop - 1, side="left")), len(grid) - 1)]
+    return grid[(grid >= lo) & (grid <= hi)]
+
+
+def sample_range(spline: BSplineMessage, settings: ReferenceSettings, from_time: float | None,
+                 to_time: float | None) -> SampleRange:
+    """The samples of the plan from ``from_time`` (None: 0) to ``to_time`` (None: t_f), both included [s]."""
+    rate_hz = 1 / settings.time_step_s
+    n = int(round(spline.duration_s / settings.time_scale * rate_hz)) + 1
+    first = 0 if from_time is None else int(np.clip(np.ceil(from_time * rate_hz - 1e-9), 0, n - 1))
+    stop = n if to_time is None else int(np.clip(np.floor(to_time * rate_hz + 1e-9) + 1, first + 1, n))
+    lo, hi = max(first - 1, 0), min(stop + 1, n)
+    if settings.feedforward_split == "cone":
+        grid = split_grid(first, stop, n, _split_step(settings))
+        lo, hi = min(lo, int(grid[0])), max(hi, int(grid[-1]) + 1)
+    return SampleRange(n, first, stop, lo, hi)
+
+
+def _split_step(settings: ReferenceSettings) -> int:
+    return max(1, int(round(1 / (SPLIT_RATE_HZ * settings.time_step_s))))
+
+
+def sample_spline(spline: BSplineMessage, t: np.ndarray, time_scale: float) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """q, qd, qdd (T, 39) of the time-scaled plan at swing times ``t`` [s]: q_s(t) = q(s t), qd_s = s qd, qdd_s = s^2 qdd."""
+    curve = UniformBSpline(spline.n_ctrl, spline.degree, spline.duration_s)
+    ctrl = torch.as_tensor(np.array(spline.control_points, float), dtype=torch.float64)
+    tp = torch.as_tensor(np.minimum(t * time_scale, spline.duration_s), dtype=torch.float64)
+    return (curve.evaluate(ctrl, tp), curve.evaluate(ctrl, tp, 1) * time_scale, curve.evaluate(ctrl, tp, 2) * time_scale**2)
 
 
 def cone_split(tree: RigidBodyTree, q: torch.Tensor, qd: torch.Tensor, qdd: torch.Tensor, soles: dict[str, SolePose],
-               specs: dict, mu: float, t: np.ndarray, rate_hz: float = SPLIT_RATE_HZ) -> tuple[dict, torch.Tensor]:
+               specs: dict, mu: float, t: np.ndarray, grid: np.ndarray, timings: dict[str, float] | None = None
+               ) -> tuple[dict, torch.Tensor]:
     """The ``cone`` split: corner forces inside friction pyramids of ``mu``, least squares
-    (:func:`swingopt.robots.wrench_cone.distribute_wrench`), solved at ``rate_hz`` and interpolated.
+    (:func:`swingopt.robots.wrench_cone.distribute_wrench`), solved at the QP samples ``grid`` and interpolated.
 
     A yaw moment is taken by a couple of opposite horizontal forces on the feet as well as by each sole's
     torsion, and no sole is asked for more torsion than its load holds; the ``cop`` split asks the nearly
     unloaded sole for its share a_i of the yaw moment.
 
-    Returns:
-        ``{side: (force (N, 3) [N], moment about the sole centre (N, 3) [N m])}`` and the left share (N,).
-    """
-    from swingopt.robots.wrench_cone import distribute_wrench
+    Args:
+        tree: the rigid-body tree.
+        q, qd, qdd: (T, 39) samples at the times ``t``.
+        soles, specs: the sole poses and rectangles; mu: friction coefficient of the pyramids.
+        t: (T,) their times [s].
+        grid: indices into ``t`` of the QP samples (the first and the last included).
+        timings: optional wall-time accumulator (``cone_wrench``: the ground wrench, ``cone_qp``: the QPs).
 
-    step = max(1, int(round(1 / (rate_hz * (t[1] - t[0]))))) if len(t) > 1 else 1
-    idx = np.unique(np.r_[np.arange(0, len(t), step), len(t) - 1])
-    with torch.no_grad():
-        f, n = (x.numpy() for x in contact.ground_wrench(tree, q[idx], qd[idx], qdd[idx]))
-    d = distribute_wrench(f, n, soles, specs, mu)
+    Returns:
+        ``{side: (force (T, 3) [N], moment about the sole centre (T, 3) [N m])}`` and the left share (T,).
+    """
+    with _timed(timings, "cone_wrench"), torch.no_grad():
+        f, n = (x.numpy() for x in contact.ground_wrench(tree, q[grid], qd[grid], qdd[grid]))
+    with _timed(timings, "cone_qp"):
+        d = distribute_wrench(f, n, soles, specs, mu)
     out = {}
     for side in SIDES:
         parts = []
         for arr in (d.force[side], d.moment[side]):
-            parts.append(torch.as_tensor(np.stack([np.interp(t, t[idx], arr[:, j]) for j in range(3)], 1), dtype=torch.float64))
+            parts.append(torch.as_tensor(np.stack([np.interp(t, t[grid], arr[:, j]) for j in range(3)], 1), dtype=torch.float64))
         out[side] = tuple(parts)
     fz = out["left"][0][:, 2] + out["right"][0][:, 2]
     return out, out["left"][0][:, 2] / torch.clamp(fz, min=1e-9)
 
 
-def build_reference(sm: SwingModel, spline_msg: dict, soles: dict[str, SolePose], rate_hz: float = 1000.0,
-                    time_scale: float = 1.0, chunk: int = 400, split: str = "cone", split_mu: float = 0.8) -> Reference:
-    """Sample the plan and everything derived from it.
+class ReferenceBuilder:
+    """Builds the references of one swing model, pair of soles and settings (the rigid-body tree made once).
 
     Args:
         sm: the swing model (from the artefacts' ``robot.urdf``).
-        spline_msg: the ``/offline/spline`` message.
         soles: the plan's fixed sole poses.
-        rate_hz: control rate [Hz].
-        time_scale: s > 0; s > 1 runs the same path faster.
-        chunk: samples per batch of the torch computations (bounds memory).
-        split: how the feed-forward torques split the ground wrench between the soles: ``cone``
-            (:func:`cone_split`, corner forces in friction pyramids of ``split_mu``) or ``cop``
-            (:func:`sole_wrenches`, each sole's centre of pressure near its centre).
-        split_mu: friction coefficient of the ``cone`` split (the floor's).
+        settings: control step, time scale and feed-forward split (``validate``).
     """
-    if split not in SPLITS:
-        raise ValueError(f"feed-forward split {split!r}: allowed {', '.join(SPLITS)}")
-    km = sm.kinematics
-    spline = UniformBSpline(int(spline_msg["n_ctrl"]), int(spline_msg["degree"]), float(spline_msg["duration_s"]))
-    ctrl = torch.as_tensor(np.array(spline_msg["control_points"], float), dtype=torch.float64)
-    duration = float(spline_msg["duration_s"]) / time_scale
-    n = int(round(duration * rate_hz)) + 1
-    t = np.arange(n) / rate_hz
-    tp = torch.as_tensor(np.minimum(t * time_scale, float(spline_msg["duration_s"])), dtype=torch.float64)
-    q = spline.evaluate(ctrl, tp)
-    qd = spline.evaluate(ctrl, tp, 1) * time_scale
-    qdd = spline.evaluate(ctrl, tp, 2) * time_scale**2
-    tree = RigidBodyTree(km, sm.urdf)
-    frames = {side: sp.frame for side, sp in soles.items()}
-    legs = leg_joint_indices(sm)
-    out = {k: [] for k in ("tau", "zmp", "com", "share", "ss", "normal", "speed", "map_left", "map_right")}
-    if split == "cone":
-        cone_feet, cone_share = cone_split(tree, q, qd, qdd, soles, {side: sm.desc.soles[side] for side in SIDES}, split_mu, t)
-    with torch.no_grad():
-        for a in range(0, n, chunk):
-            sl = slice(a, min(n, a + chunk))
-            qs, qds, qdds = q[sl], qd[sl], qdd[sl]
-            if split == "cone":
-                feet, share = {side: (cone_feet[side][0][sl], cone_feet[side][1][sl]) for side in SIDES}, cone_share[sl]
-            else:
-                feet, share = sole_wrenches(tree, qs, qds, qdds, soles)
-            out["tau"].append(contact.joint_torques(tree, qs, qds, qdds, feet, frames, centers=soles))
-            out["zmp"].append(zmp(tree, qs, qds, qdds))
-            out["com"].append(center_of_mass(tree, qs))
-            out["share"].append(share)
-            need = km.jacobian_frames([SWEET_SPOT_FRAME] + list(frames.values()))
-            poses = km.link_poses(qs, need)
-            jac = km.jacobian(qs, SWEET_SPOT_FRAME, poses=poses)
-            nrm = poses[SWEET_SPOT_FRAME][:, :3, 2]
-            out["ss"].append(poses[SWEET_SPOT_FRAME][:, :3, 3])
-            out["normal"].append(nrm)
-            out["speed"].append(torch.einsum("bi,bij,bj->b", nrm, jac[:, :3], qds))
+
+    def __init__(self, sm: SwingModel, soles: dict[str, SolePose], settings: ReferenceSettings) -> None:
+        if settings.feedforward_split not in SPLITS:
+            raise ValueError(f"feed-forward split {settings.feedforward_split!r}: allowed {', '.join(SPLITS)}")
+        self.sm, self.soles, self.settings = sm, soles, settings
+        self.tree = RigidBodyTree(sm.kinematics, sm.urdf)
+        self.legs = leg_joint_indices(sm)
+        self.specs = {side: sm.desc.soles[side] for side in SIDES}
+
+    def build(self, spline: BSplineMessage, from_time: float | None = None, to_time: float | None = None,
+              chunk: int = 400, timings: dict[str, float] | None = None) -> Reference:
+        """Sample the plan ``spline`` and everything derived from it, for the whole swing or for a window of it.
+
+        Args:
+            spline: the ``/offline/spline`` message (or a modified copy of it: the online stage's plan).
+            from_time, to_time: only the samples from t_c = ``from_time`` to ``to_time`` [s] (None: from 0, to
+                t_f). Each is the sample the whole build gives (to rounding, about 1e-12: torch batches of
+                another size): the COM velocity's central difference and the ``cone`` split's QP samples are
+                taken on the whole plan's grid.
+            chunk: samples per batch of the torch computations (bounds memory).
+            timings: optional wall-time accumulator per part [s] (``spline``, ``cone_wrench``, ``cone_qp``,
+                ``newton_euler``, ``zmp_com``, ``racket``, ``leg_maps``).
+        """
+        settings, tree = self.settings, self.tree
+        rng = sample_range(spline, settings, from_time, to_time)
+        t = np.arange(rng.lo, rng.hi) / (1 / settings.time_step_s)
+        with _timed(timings, "spline"):
+            q, qd, qdd = sample_spline(spline, t, settings.time_scale)
+        a, b = max(rng.first - 1, 0) - rng.lo, min(rng.stop + 1, rng.n) - rng.lo  # the samples and their neighbours
+        if settings.feedforward_split == "cone":
+            grid = split_grid(rng.first, rng.stop, rng.n, _split_step(settings)) - rng.lo
+            feet_all, share_all = cone_split(tree, q, qd, qdd, self.soles, self.specs, settings.friction_mu, t, grid, timings)
+        out: dict[str, list[torch.Tensor]] = {}
+        with torch.no_grad():
+            for c in range(a, b, chunk):
+                sl = slice(c, min(b, c + chunk))
+                if settings.feedforward_split == "cone":
+                    feet, share = {side: (feet_all[side][0][sl], feet_all[side][1][sl]) for side in SIDES}, share_all[sl]
+                else:
+                    with _timed(timings, "newton_euler"):
+                        feet, share = sole_wrenches(tree, q[sl], qd[sl], qdd[sl], self.soles)
+                for key, value in {**self._derived(q[sl], qd[sl], qdd[sl], feet, timings), "share": share}.items():
+                    out.setdefault(key, []).append(value)
+        cat = {k: torch.cat(v).numpy() for k, v in out.items()}
+        keep, own = slice(rng.first - rng.lo - a, rng.stop - rng.lo - a), slice(rng.first - rng.lo, rng.stop - rng.lo)
+        return Reference(
+            t=t[own], q=q[own].numpy(), qd=qd[own].numpy(), qdd=qdd[own].numpy(), tau_ff=cat["tau"][keep],
+            zmp=cat["zmp"][keep], com=cat["com"][keep], com_velocity=np.gradient(cat["com"], t[a:b], axis=0)[keep],
+            left_share=cat["share"][keep], sweet_spot=cat["ss"][keep], normal=cat["normal"][keep],
+            normal_speed=cat["speed"][keep], root_z_axis=rpy_to_matrix(q[own, 3:6])[:, :, 2].numpy(),
+            leg_map={s: cat[f"map_{s}"][keep] for s in SIDES}, leg_joints=self.legs,
+            hit_time_s=spline.hit_time_s / settings.time_scale, duration_s=spline.duration_s / settings.time_scale,
+            time_scale=settings.time_scale, soles=self.soles, start=rng.first, time_step_s=settings.time_step_s,
+        )
+
+    def _derived(self, q: torch.Tensor, qd: torch.Tensor, qdd: torch.Tensor, feet: dict,
+                 timings: dict[str, float] | None) -> dict[str, torch.Tensor]:
+        """One batch of the derived samples: feed-forward torques, ZMP, COM, racket and leg maps."""
+        km, tree = self.sm.kinematics, self.tree
+        frames = {side: sp.frame for side, sp in self.soles.items()}
+        out = {}
+        with _timed(timings, "newton_euler"):
+            out["tau"] = contact.joint_torques(tree, q, qd, qdd, feet, frames, centers=self.soles)
+        with _timed(timings, "zmp_com"):
+            out["zmp"], out["com"] = zmp(tree, q, qd, qdd), center_of_mass(tree, q)
+        with _timed(timings, "racket"):
+            poses = km.link_poses(q, km.jacobian_frames([SWEET_SPOT_FRAME] + list(frames.values())))
+            jac = km.jacobian(q, SWEET_SPOT_FRAME, poses=poses)
+            out["normal"] = poses[SWEET_SPOT_FRAME][:, :3, 2]
+            out["ss"] = poses[SWEET_SPOT_FRAME][:, :3, 3]
+            out["speed"] = torch.einsum("bi,bij,bj->b", out["normal"], jac[:, :3], qd)
+        with _timed(timings, "leg_maps"):
             for side in SIDES:
-                js = km.jacobian(qs, frames[side], poses=poses)
-                j_leg = js[:, :, 6 + torch.as_tensor(legs[side])]
-                j_root = js[:, :, list(ROOT_OFFSET_DOFS)]
-                out[f"map_{side}"].append(-torch.linalg.solve(j_leg, j_root))
-    cat = {k: torch.cat(v).numpy() for k, v in out.items()}
-    com = cat["com"]
-    return Reference(
-        t=t, q=q.numpy(), qd=qd.numpy(), qdd=qdd.numpy(), tau_ff=cat["tau"], zmp=cat["zmp"], com=com,
-        com_velocity=np.gradient(com, t, axis=0), left_share=cat["share"], sweet_spot=cat["ss"], normal=cat["normal"],
-        normal_speed=cat["speed"], root_z_axis=rpy_to_matrix(q[:, 3:6])[:, :, 2].numpy(), leg_joints=legs, leg_map={s: cat[f"map_{s}"] for s in SIDES},
-        hit_time_s=float(spline_msg["hit_time_s"]) / time_scale, duration_s=duration, time_scale=time_scale, soles=soles,
-    )
+                js = km.jacobian(q, frames[side], poses=poses)
+                legs = 6 + torch.as_tensor(self.legs[side])
+                out[f"map_{side}"] = -torch.linalg.solve(js[:, :, legs], js[:, :, list(ROOT_OFFSET_DOFS)])
+        return out
+
+
+def build_reference(sm: SwingModel, spline: BSplineMessage, soles: dict[str, SolePose], settings: ReferenceSettings,
+                    from_time: float | None = None, to_time: float | None = None,
+                    timings: dict[str, float] | None = None) -> Reference:
+    """The plan ``spline`` sampled at the control rate, whole or from ``from_time`` to ``to_time`` [s]
+    (:meth:`ReferenceBuilder.build`; build a :class:`ReferenceBuilder` once to sample several plans)."""
+    return ReferenceBuilder(sm, soles, settings).build(spline, from_time, to_time, timings=timings)

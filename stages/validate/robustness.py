@@ -14,7 +14,9 @@ import logging
 from dataclasses import dataclass, replace
 
 from swingopt.stages.validate.config import RobustnessConf
-from swingopt.stages.validate.run import Push, RunResult, RunSpec, simulate
+from swingopt.stages.validate.messages import FamilyCount, RobustnessRow, RobustnessTable
+from swingopt.stages.validate.run import RunResult, simulate
+from swingopt.stages.validate.settings import Push, RunSpec
 
 log = logging.getLogger("swingopt")
 
@@ -57,15 +59,14 @@ def run_cases(sm, ref, conf: RobustnessConf, base: RunSpec) -> list[tuple[Case, 
     return out
 
 
-def table(results: list[tuple[Case, RunResult]]) -> dict:
+def table(results: list[tuple[Case, RunResult]]) -> RobustnessTable:
     """Rows (one per run) and the success count per family."""
-    rows = [{"family": c.family, "value": c.value, "unit": c.unit, "label": c.spec.label, "success": r.verdict.success,
-             "cause": r.verdict.cause, "time_s": r.verdict.time_s, "detail": r.verdict.detail,
-             "speed_at_hit_m_s": r.summary.get("speed_at_hit_m_s"), "max_slip_m": max(r.summary["max_slip_m"].values()),
-             "min_zmp_margin_m": r.summary["min_zmp_margin_m"]} for c, r in results]
-    families = {}
+    rows = [RobustnessRow(family=c.family, value=c.value, unit=c.unit, label=c.spec.label, success=r.verdict.success,
+                          cause=r.verdict.cause, time_s=r.verdict.time_s, detail=r.verdict.detail,
+                          speed_at_hit_m_s=r.summary.speed_at_hit_m_s, max_slip_m=max(r.summary.max_slip_m.values()),
+                          min_zmp_margin_m=r.summary.min_zmp_margin_m) for c, r in results]
+    families: dict[str, FamilyCount] = {}
     for row in rows:
-        f = families.setdefault(row["family"], {"runs": 0, "successes": 0})
-        f["runs"] += 1
-        f["successes"] += int(row["success"])
-    return {"rows": rows, "families": families, "runs": len(rows), "successes": sum(r["success"] for r in rows)}
+        f = families.get(row.family, FamilyCount(0, 0))
+        families[row.family] = FamilyCount(f.runs + 1, f.successes + int(row.success))
+    return RobustnessTable(rows=rows, families=families, runs=len(rows), successes=sum(r.success for r in rows))

@@ -28,36 +28,19 @@ from __future__ import annotations
 
 import os
 import tempfile
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import pybullet as p
 from scipy.spatial.transform import Rotation
 
 from swingopt.robots.rotations import matrix_to_rpy
+from swingopt.stages.validate.settings import SimSettings
 
 GRAVITY = 9.80665
 """Standard gravity [m/s^2]."""
 
 _MOVABLE = (p.JOINT_REVOLUTE, p.JOINT_PRISMATIC)
-
-
-@dataclass(frozen=True)
-class SimSettings:
-    """Physics settings of one run.
-
-    Attributes:
-        time_step_s: fixed step [s] (1 kHz).
-        friction_mu: floor-sole friction coefficient mu. Bullet multiplies the two bodies'
-            coefficients, so the floor gets mu and every robot link 1.0.
-        solver_iterations: PyBullet constraint-solver iterations per step.
-        mass_scale: factor on every link mass and inertia (robustness runs; 1 = nominal).
-    """
-
-    time_step_s: float = 1e-3
-    friction_mu: float = 0.8
-    solver_iterations: int = 50
-    mass_scale: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -95,7 +78,7 @@ class Simulation:
     root_link: str
     sole_links: dict[str, str]
     collision_pairs: list[tuple[str, str]]
-    settings: SimSettings = field(default_factory=SimSettings)
+    settings: SimSettings
 
     def __post_init__(self) -> None:
         s = self.settings

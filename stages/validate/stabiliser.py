@@ -39,26 +39,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from swingopt.stages.validate.reference import SIDES, Reference
+from swingopt.stages.validate.settings import StabiliserGains
 
 ANKLE_PITCH, ANKLE_ROLL = 4, 5
 """Positions of the ankle pitch and roll joints in a leg's six joints (hip yaw first)."""
-
-
-@dataclass(frozen=True)
-class StabiliserGains:
-    """Gains of :class:`Stabiliser` (``validate.stabiliser``); see the module docstring for the law."""
-
-    enabled: bool = True
-    k_com: float = 1.0  # [1]
-    k_com_velocity: float = 0.1  # [s]
-    ankle_damping: float = 100.0  # D [N m s/rad]
-    ankle_recovery_s: float = 0.5  # T [s]
-    max_ankle_offset_rad: float = 0.1
-    k_hip: float = 2.0  # [1/s]
-    hip_recovery_s: float = 1.0  # [s]
-    max_hip_offset_m: float = 0.03
-    k_posture: float = 0.5  # [1]
-    zmp_limit_margin_m: float = 0.01
 
 
 @dataclass(frozen=True)
