@@ -63,7 +63,7 @@ def run_backend(name: str, prob: SwingProblem, sole: Sole, x0: np.ndarray, bands
     for band in bands:
         sole.set_band(band)
         t0 = time.perf_counter()
-        res = backend.solve(prob, x, SolveOptions(max_iterations, tol, progress_every=progress_every))
+        res = backend.solve(prob, x, SolveOptions(max_iterations, tol, None, progress_every))
         row["wall"] += time.perf_counter() - t0
         row["it"] = -1 if (res.iterations < 0 or row["it"] < 0) else row["it"] + res.iterations
         row["nfun"] += res.n_fun
@@ -109,7 +109,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.quick:
         for band in BANDS[:-1]:
             sole.set_band(band)
-            x0 = get_backend("slsqp").solve(prob, x0, SolveOptions(args.max_iterations, 1e-8, progress_every=10**9)).x
+            x0 = get_backend("slsqp").solve(prob, x0, SolveOptions(args.max_iterations, 1e-8, None, 10**9)).x
         bands = BANDS[-1:]
         print(f"quick: shared warm start = SLSQP homotopy through band {BANDS[-2]:.0e}; timing band {BANDS[-1]:.0e} only", flush=True)
 

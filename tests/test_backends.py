@@ -21,7 +21,7 @@ from swingopt.stages.offline.backends import BACKEND_MODULES, DEFAULT_BACKEND, b
 from swingopt.stages.offline.backends.common import Backend, SolveOptions
 from swingopt.stages.offline.problem import build_problem
 
-OPTIONS = SolveOptions(max_iterations=300, tolerance=1e-7, progress_every=50)
+OPTIONS = SolveOptions(max_iterations=300, tolerance=1e-7, optimality_tolerance=None, progress_every=50)
 
 
 @pytest.fixture(scope="module")

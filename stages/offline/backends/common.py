@@ -29,8 +29,8 @@ class SolveOptions:
 
     max_iterations: int
     tolerance: float
-    optimality_tolerance: float | None = None
-    progress_every: int = 10
+    optimality_tolerance: float | None
+    progress_every: int
 
 
 @dataclass(frozen=True)
