@@ -17,10 +17,18 @@ split, torch's per-call overhead for Newton-Euler, ZMP and COM), far above the 5
   the exact builder at ``SENSITIVITY_STEP_S`` (three perturbed splines per column: theta + eps, + eps t, + eps t^2/2,
   which B-splines of degree >= 2 reproduce exactly), linearly interpolated to the control rate.
 
-The sensitivities cost 3 exact builds at 100 Hz per column once per job (about 15 s for the 8 arm joints here). The
-error against the exact rebuild grows with the square of the modification; it is measured by
-:func:`compare_with_exact` (the report's table, tests/test_online_linear.py) and the outcome of whole runs in
-either mode is compared in benchmarks/online_update.py.
+The sensitivities cost 3 exact builds at 100 Hz per column once per job (about 15 s for the 8 arm joints here).
+:class:`RecentredReference` (the per-case object) starts each first-order step from the exact samples of a recent
+plan instead of the offline one (a background build, used ``online.exact_latency_s`` after it starts).
+
+Measured on the paper_cwc swing (benchmarks/online_update.py, tests/test_online_linear.py): joint targets and racket
+agree with the exact rebuild to 1e-15; the feed-forward does not, because the cone split's QP changes its active set
+along the modification. From the offline plan, the final plan of Delta r = -0.2 m/s in z is off by up to 227 N m in
+RLEG_JOINT1 (more than the change itself, 168 N m) and 4.3 cm in the ZMP; re-centred, 108 N m and 2.9 cm (68 N m and
+5.5 mm at -0.1 m/s). Whole runs agree at -0.1 m/s in z (success, hit errors 0.47 and 0.2 cm) but not in their
+failure cause at -0.2. So ``exact`` is the default and the judge of every measurement; ``first_order`` is the fast
+path (update p50 about 1 ms) that a faster exact feed-forward (a parametrised cone-split QP, batched dynamics) would
+make faithful.
 """
 
 from __future__ import annotations

@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import plotly.graph_objects as go
+from plotly.subplots import make_subplots
 
 from swingopt.reports.figures import TEMPLATE, figure_html
 from swingopt.reports.sections import Section
@@ -112,22 +113,26 @@ def _fig13(updates: list[OnlineUpdate], s: OnlineSummary) -> go.Figure:
 
 
 def _fig14(updates: list[OnlineUpdate], s: OnlineSummary) -> go.Figure:
-    fig = go.Figure()
+    fig = make_subplots(rows=1, cols=2, column_widths=[0.55, 0.45], horizontal_spacing=0.1,
+                        subplot_titles=("planned z around t_h after each update", "planned z(t_h) after the update at t_c"))
     n = max(1, len(updates) - 1)
     for i, u in enumerate(updates):
         shade = int(200 - 170 * i / n)
         fig.add_trace(go.Scatter(x=s.figure_t_s, y=u.planned_sweet_spot_z_m, mode="lines",
                                  name=f"plan after t_c = {u.current_time_s:.3f} s",
-                                 line={"color": f"rgb(255,{shade},{shade})", "width": 1.2}, showlegend=i in (0, len(updates) - 1)))
+                                 line={"color": f"rgb(255,{shade},{shade})", "width": 1.2}, showlegend=i in (0, len(updates) - 1)), 1, 1)
     fig.add_trace(go.Scatter(x=[s.plan.hit_time_s] * len(updates), y=[u.planned_sweet_spot_at_hit_m[2] for u in updates], mode="markers",
-                             name="z at t_h after each update", marker={"color": "#d62728", "size": 7}))
+                             name="z at t_h after each update", marker={"color": "#d62728", "size": 6}), 1, 1)
     fig.add_trace(go.Scatter(x=[u.current_time_s for u in updates], y=[u.planned_sweet_spot_at_hit_m[2] for u in updates],
-                             mode="lines+markers", name="planned z(t_h) against t_c", line={"color": "#9467bd"}))
+                             mode="lines+markers", name="planned z(t_h)", line={"color": "#9467bd"}), 1, 2)
     fig.add_trace(go.Scatter(x=[u.current_time_s for u in updates], y=[u.target_m[2] for u in updates], mode="lines",
-                             name="target z(t_c)", line={"color": "#000", "dash": "dash"}))
-    fig.add_vline(x=s.plan.hit_time_s, line={"color": "#333", "dash": "dash"}, annotation_text="t_h")
-    fig.update_layout(title="Fig. 14: sweet-spot z of the plan after each update, following the target", template=TEMPLATE, height=460,
-                      xaxis={"title": {"text": "t [s]"}}, yaxis={"title": {"text": "z [m]"}}, legend={"orientation": "h", "y": -0.2})
+                             name="target z(t_c)", line={"color": "#000", "dash": "dash"}), 1, 2)
+    fig.add_vline(x=s.plan.hit_time_s, line={"color": "#333", "dash": "dash"}, row=1, col=1)
+    fig.update_xaxes(title_text="t [s]", row=1, col=1)
+    fig.update_xaxes(title_text="t_c [s]", row=1, col=2)
+    fig.update_yaxes(title_text="sweet-spot z [m]", row=1, col=1)
+    fig.update_layout(title="Fig. 14: the sweet spot's z at t_h follows the target", template=TEMPLATE, height=460,
+                      legend={"orientation": "h", "y": -0.25})
     return fig
 
 
@@ -211,18 +216,26 @@ def _maps_html(sweeps: list[OnlineSweep]) -> str:
     return "".join(out) or '<p class="note">no success map in this artefact</p>'
 
 
+LOG_TICKS_MS = (0.01, 0.1, 1.0, 10.0, 100.0, 1000.0, 10000.0)
+
+
 def _latency_figure(updates: list[OnlineUpdate]) -> go.Figure:
+    """Histograms of log10 of each part's wall time (a log axis bins badly in plotly), ticks in ms."""
     fig = go.Figure()
     parts = {"IK": [u.ik_time_s for u in updates], "QP": [u.qp_time_s for u in updates],
              "IK + QP": [u.ik_time_s + u.qp_time_s for u in updates], "reference update": [u.reference_time_s for u in updates],
              "whole update": [u.total_time_s for u in updates], "whole update (CPU time)": [u.cpu_time_s for u in updates]}
     for name, values in parts.items():
-        fig.add_trace(go.Histogram(x=[1e3 * v for v in values], name=name, opacity=0.6, nbinsx=40))
-    fig.add_vline(x=1.0, line={"color": "#2ca02c", "dash": "dot"}, annotation_text="1 ms (IK + QP target)")
-    fig.add_vline(x=5.0, line={"color": "#d62728", "dash": "dot"}, annotation_text="5 ms (whole update at 200 Hz)")
-    fig.update_layout(title="Update latency (the single cases' updates)", template=TEMPLATE, barmode="overlay", height=420,
-                      xaxis={"title": {"text": "wall time [ms]"}, "type": "log"}, yaxis={"title": {"text": "updates"}},
-                      legend={"orientation": "h", "y": -0.2})
+        ms = np.array([1e3 * v for v in values if v > 0])
+        fig.add_trace(go.Histogram(x=np.log10(ms) if len(ms) else [], name=name, opacity=0.6,
+                                   xbins={"start": -2.0, "end": 4.0, "size": 0.05}))
+    for ms, text, color in ((1.0, "1 ms: IK + QP target", "#2ca02c"), (5.0, "5 ms: whole update at 200 Hz", "#d62728")):
+        fig.add_vline(x=float(np.log10(ms)), line={"color": color, "dash": "dot"}, annotation_text=text)
+    fig.update_layout(title="Update latency (the single cases' updates: wall time, and the whole update's CPU time)", template=TEMPLATE,
+                      barmode="overlay", height=420,
+                      xaxis={"title": {"text": "time [ms]"}, "tickvals": [float(np.log10(t)) for t in LOG_TICKS_MS],
+                             "ticktext": [f"{t:g}" for t in LOG_TICKS_MS]},
+                      yaxis={"title": {"text": "updates"}}, legend={"orientation": "h", "y": -0.2})
     return fig
 
 
