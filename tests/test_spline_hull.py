@@ -17,7 +17,13 @@ SPLINE = UniformBSpline(14, 5, DURATION)  # the paper's m = 14, n = 5
 DENSE = torch.linspace(0.0, DURATION, 26001, dtype=torch.float64)
 
 
+DENSE_BASIS = {k: SPLINE.basis(DENSE, k).numpy() for k in range(3)}
+"""The paper spline's basis (and its derivatives) on the 10 kHz grid, (26001, m) each."""
+
+
 def _curve(spline: UniformBSpline, p: np.ndarray, derivative: int, times: torch.Tensor = DENSE) -> np.ndarray:
+    if spline is SPLINE and times is DENSE:
+        return DENSE_BASIS[derivative] @ np.asarray(p, float)
     return spline.evaluate(torch.as_tensor(p, dtype=torch.float64), times, derivative).numpy()
 
 
@@ -30,7 +36,7 @@ def _extreme_points(rows, n_ctrl: int, count: int, seed: int) -> list[np.ndarray
     rng = np.random.default_rng(seed)
     out = []
     for _ in range(count):
-        res = linprog(rng.normal(size=n_ctrl), A_ub=rows.a, b_ub=rows.b, bounds=[(-50.0, 50.0)] * n_ctrl, method="highs")
+        res = linprog(rng.normal(size=n_ctrl), A_ub=rows.a, b_ub=rows.b, bounds=BOX[:n_ctrl], method="highs")
         assert res.status == 0, res.message
         out.append(res.x)
     return out
