@@ -556,8 +556,8 @@ def print_table(inp: Inputs, spline: UniformBSpline, outs: list[Outcome], ref_pr
     rows = {o.name: score(inp, spline, o.p_joints, o.hit_time) for o in outs}
     base = outs[-1].wall_s  # the last column (Drake SNOPT when it ran) is the time reference
     print("\n=== side by side (one evaluator: swingopt kinematics, joints only, right-sole frame; 1 kHz checks) ===")
-    head = f"{'':38s}" + "".join(f"{o.name:>22s}" for o in outs)
-    print(head)
+    width = max(22, *(len(o.name) + 2 for o in outs))
+    print(f"{'':38s}" + "".join(f"{o.name:>{width}s}" for o in outs))
     lines = [
         ("own objective", lambda o, s: f"{o.own_objective:+.4f}"),
         ("  (normalisation)", lambda o, s: o.own_objective_note[-18:]),
@@ -576,7 +576,7 @@ def print_table(inp: Inputs, spline: UniformBSpline, outs: list[Outcome], ref_pr
         ("max |theta(t_h) - theta_h| [rad]", lambda o, s: f"{s['hit_err']:.1e}"),
     ]
     for label, fn in lines:
-        print(f"{label:38s}" + "".join(f"{fn(o, rows[o.name]):>22s}" for o in outs))
+        print(f"{label:38s}" + "".join(f"{fn(o, rows[o.name]):>{width}s}" for o in outs))
     for o in outs:
         reps = o.extra.get("walls", [])
         times = f"; wall / CPU times {', '.join(f'{w:.1f}/{c:.1f}' for w, c in zip(reps, o.extra['cpus']))} s" if len(reps) > 1 else ""
