@@ -86,19 +86,21 @@ def profile_loop(sm, ref, spec: RunSpec) -> None:
 
 
 def time_rebuilds(builder: ReferenceBuilder, spline: BSplineMessage, repeats: int) -> None:
-    print("reference rebuild from t_c (median over repeats; parts summed over the build) [ms]:")
+    """Wall and CPU time of each build of :data:`REBUILDS` (median over ``repeats``), its parts from the median run."""
+    print("reference rebuild from t_c: median wall [ms] / median CPU [ms] (parts of the median run, wall [ms]):")
     for first, end in REBUILDS:
-        walls, parts = [], []
+        runs = []
         for _ in range(repeats):
             timings: dict[str, float] = {}
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             part = builder.build(spline, from_time=first, to_time=end, timings=timings)
-            walls.append(time.perf_counter() - t0)
-            parts.append(timings)
-        k = walls.index(statistics.median(walls)) if repeats % 2 else 0
+            runs.append((time.perf_counter() - t0, time.process_time() - c0, timings))
+        runs.sort(key=lambda r: r[0])
+        wall, _, parts = runs[len(runs) // 2]
+        cpu = statistics.median(r[1] for r in runs)
         what = "to t_f" if end is None else f"window {1000 * (end - first):.0f} ms"
-        split = ", ".join(f"{name} {1000 * v:.1f}" for name, v in parts[k].items())
-        print(f"  t_c {first:.2f} s {what:15s} {len(part.t):5d} samples: {1000 * statistics.median(walls):7.1f}  ({split})")
+        split = ", ".join(f"{name} {1000 * v:.1f}" for name, v in parts.items())
+        print(f"  t_c {first:.2f} s {what:15s} {len(part.t):5d} samples: {1000 * wall:7.1f} / {1000 * cpu:7.1f}  ({split})")
 
 
 def main(argv: list[str] | None = None) -> None:
