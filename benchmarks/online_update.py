@@ -2,13 +2,13 @@
 
 Run from the repository root::
 
-    python benchmarks/online_update.py --offline runs/cwc/offline.mcap [--reference exact,first_order] [--period 0.065]
-        [--quick] [--no-gc] [overrides ...]
+    python benchmarks/online_update.py --offline runs/cwc/offline.mcap [--cases runs/online/online.mcap] [--limit N]
+        [--reference exact,first_order] [--period 0.065,0.005] [--no-gc] [overrides ...]
 
 (``overrides`` are config overrides as on the ``swingopt`` command line, e.g. ``online.stop_before_hit_s=0.05``.)
 
-For every case of the configured sweep (``online.sweep``: the bisection grid of each direction, every rate from the
-resolution to the largest, and the map cells; ``--quick``: the four directions' largest rates only), the online loop
+For every case of a measured sweep (``--cases``: an online.mcap's bisection probes and map cells; default: each
+direction's largest rate of the configured sweep), the online loop
 runs exactly as inside the PyBullet run (:class:`~swingopt.stages.online.hook.OnlineHook` on a
 :class:`~swingopt.stages.validate.live.LiveReference` of the plan, the method's ``prepare`` before the swing), without
 the physics steps: the updates' work does not depend on them. Each update is timed (wall and thread CPU time) in its
@@ -35,30 +35,31 @@ from types import SimpleNamespace
 import numpy as np
 import torch
 
+from swingopt.pipeline.artefacts import read_artefact
 from swingopt.pipeline.config import compose
 from swingopt.stages.online.case import CaseSpec, CaseWorld, load_world
 from swingopt.stages.online.hook import OnlineHook, UpdateRecord
 from swingopt.stages.online.linear import ExactReference, FirstOrderReference, RecentredReference, sensitivities
+from swingopt.stages.online.messages import SWEEP_TOPIC, OnlineSweep
 from swingopt.stages.online.modifier import ModifierContext, make_modifier
 from swingopt.stages.online.schedule import TargetPath
-from swingopt.stages.online.sweep import UNIT, map_axes, steps
+from swingopt.stages.online.sweep import UNIT, steps
 from swingopt.stages.validate.live import LiveReference
 
 
-def sweep_cases(world: CaseWorld, quick: bool) -> list[CaseSpec]:
-    """Every rate the sweep can probe: each direction's grid (or its largest rate) and the map cells."""
-    sw, out = world.conf.online.sweep, []
-    n = steps(sw.max_rate_m_s, sw.resolution_m_s)
-    for method in world.conf.online.methods:
-        for d in sw.directions:
-            ux, uz = UNIT[d]
-            for i in ([n] if quick else range(1, n + 1)):
-                r = i * sw.resolution_m_s
-                out.append(CaseSpec(method, (ux * r, uz * r), "bisection", d))
-        if sw.map and not quick:
-            xs, zs = map_axes(sw)
-            out += [CaseSpec(method, (float(x), float(z)), "map", None) for z in zs for x in xs]
-    return out
+def sweep_cases(world: CaseWorld, artefact: str | None, limit: int | None) -> list[CaseSpec]:
+    """The cases to emulate: those of the sweep in ``artefact`` (an online.mcap: its bisection probes, then its map
+    cells), or each direction's largest rate of the configured sweep; at most ``limit`` of them."""
+    out: list[CaseSpec] = []
+    if artefact is not None:
+        for _, sw in read_artefact(artefact, expected_stage="online").read(SWEEP_TOPIC, OnlineSweep):
+            cases = [c for b in sw.bisections for c in b.probes] + list(sw.map_cases)
+            out += [CaseSpec(c.method, (c.delta_r_m_s[0], c.delta_r_m_s[1]), c.kind, c.direction) for c in cases]
+    else:
+        sw = world.conf.online.sweep
+        top = steps(sw.max_rate_m_s, sw.resolution_m_s) * sw.resolution_m_s
+        out = [CaseSpec(m, (UNIT[d][0] * top, UNIT[d][1] * top), "bisection", d) for m in world.conf.online.methods for d in sw.directions]
+    return out[:limit] if limit else out
 
 
 def emulate(world: CaseWorld, spec: CaseSpec, reference) -> tuple[list[UpdateRecord], LiveReference]:
@@ -131,7 +132,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--offline", required=True, help="offline.mcap (offline=paper_cwc: the swing that executes in PyBullet)")
     p.add_argument("--reference", default="exact,first_order", help="reference updates to time (exact, first_order)")
     p.add_argument("--period", default="0.065,0.005", help="comma-separated Delta t [s] (default 0.065,0.005)")
-    p.add_argument("--quick", action="store_true", help="each direction's largest rate only, no map")
+    p.add_argument("--cases", help="online.mcap whose sweep's cases (bisection probes, map cells) to emulate "
+                                   "(default: each direction's largest rate of the configured sweep)")
+    p.add_argument("--limit", type=int, default=None, help="at most this many cases per reference update and Delta t")
     p.add_argument("--no-gc", action="store_true", help="freeze and disable Python's garbage collector before the sweeps")
     p.add_argument("overrides", nargs="*", help="config overrides (offline=paper_cwc is added)")
     args = p.parse_args(argv)
@@ -145,7 +148,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             t0 = time.perf_counter()
             sens = sensitivities(world.plan, world.physics.builder, world.plan.arm_columns.tolist())
             print(f"first-order sensitivities: {time.perf_counter() - t0:.1f} s (once per job)")
-        cases = sweep_cases(world, args.quick)
+        cases = sweep_cases(world, args.cases, args.limit)
         print(f"\nswing t_h = {world.plan.hit_time_s:.4f} s, t_end = {world.schedule.last_update_s:.4f} s, Delta t = {period * 1e3:g} ms, "
               f"{len(cases)} cases x {len(world.schedule.samples)} updates; python {sys.version.split()[0]}")
         if args.no_gc:
