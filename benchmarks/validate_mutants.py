@@ -50,6 +50,8 @@ MUTANTS: dict[tuple[str, ...], list[tuple[str, str, str, str]]] = {
          "km, ref, dt = sm.kinematics, live.reference.copy(), spec"),
         ("stabiliser reads a copy of the reference", "stages/validate/control.py", "self.stab = Stabiliser(spec.stabiliser, ref,",
          "self.stab = Stabiliser(spec.stabiliser, ref.copy(),"),
+        ("the ball's contact never reaches the monitor", "stages/validate/control.py", "            self.monitor.ball_contact(t)\n",
+         "            pass\n"),
         ("hook after the controller", "stages/validate/control.py",
          "            self.hook(m, self.live)\n        offsets, tau_des = self.control(m)\n",
          "            pass\n        offsets, tau_des = self.control(m)\n        if self.hook is not None:\n"

@@ -18,6 +18,7 @@ from swingopt.stages.keypose.messages import KeyPose, SupportPolygon
 from swingopt.stages.validate.live import LiveReference
 from swingopt.stages.validate.reference import SAMPLED, ReferenceBuilder, sole_poses
 from swingopt.stages.validate.run import simulate
+from swingopt.stages.validate.settings import BallAim, BallSpec, mirror
 
 ARM_JOINT = "RARM_JOINT3"
 """The elbow the changed plan moves."""
@@ -162,3 +163,22 @@ def test_a_splice_refuses_executed_samples_and_another_plan(plan):
         LiveReference(ref.window(5))
     assert [(s.first, s.stop) for s in live.splices] == [(800, 900)]
     assert conf().validate.time_step_s == ref.time_step_s
+
+
+def test_the_ball_back_drives_the_wrist_and_can_be_aimed_at_a_moved_target(plan):
+    """The ball's contact opens the monitor's impact window (the wrist's overspeed is an impact, not a failure), and an
+    explicit aim (the online stage's moved target) sets where the ball crosses the racket plane at t_h."""
+    sm, _, _, ref = plan
+    ball = mirror(BallSpec, conf().validate.ball)
+    res = simulate(sm, ref, run_spec(ball=ball, min_end_s=ref.hit_time_s + 0.3))
+    assert res.verdict.success and res.ball.hit, res.verdict
+    assert res.impacts and {i.contact_s for i in res.impacts} == {res.ball.touched_at_s}
+    assert all(i.peak_rad_s > 1.1 * i.limit_rad_s and 0 < i.duration_s <= 0.05 for i in res.impacts)
+    assert "impact_overspeed" in res.verdict.detail
+    k_h = ref.index(ref.hit_time_s)
+    moved = ref.sweet_spot[k_h] + np.array([0.0, 0.0, 0.3])  # 30 cm above the racket: the ball misses it
+    at = BallAim(tuple(moved), tuple(ref.normal[k_h]))
+    res = simulate(sm, ref, run_spec(ball=ball, ball_aim=at, min_end_s=ref.hit_time_s + 0.3))
+    offset = (ball.radius_m + ball.face_half_thickness_m) * ref.normal[k_h]
+    np.testing.assert_allclose(res.ball.planned_hit_position_m, moved + offset, atol=1e-12)
+    assert not res.ball.hit and res.impacts == []
