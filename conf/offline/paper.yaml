@@ -16,6 +16,7 @@ collision_margin_m: 0.03
 soles: true               # Eq. 11 (false: the feet constraint removed)
 zmp: true
 collision: true
+velocity_limit_fraction: 1.0   # Eq. 12 at fraction x the velocity limits (1: the paper's; 0.95 leaves 5 % for model error and delay)
 extra_collision_pairs: []   # Eq. 13 pairs beyond robot.yaml collision_pairs, e.g. [[RACKET, LARM_LINK6]]
 collision_geometry: boxes     # Eq. 13 on the URDF boxes PyBullet collides | capsules (inside each link's main box): docs/offline.md
 collision_softness_m: 0.005   # smooth minimum over a link pair's box pairs (robots/box_distance.py); 0: the exact, kinked minimum

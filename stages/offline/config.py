@@ -33,6 +33,7 @@ class OfflineConf:
     soles: bool = flag("Eq. 11 (off: a plan with the feet constraint removed)")
     zmp: bool = flag("Eq. 14")
     collision: bool = flag("Eq. 13")
+    velocity_limit_fraction: float = number(gt=0.0, le=1.0, doc="Eq. 12 with |theta_dot| <= fraction x limit (1: the paper; < 1: a margin)")
     extra_collision_pairs: list[list[str]] = free(doc="Eq. 13 pairs beyond robot.yaml collision_pairs, e.g. [[RACKET, LARM_LINK6]]")
     collision_softness_m: float = number(ge=0.0, le=0.1, doc="s of the soft minimum over a link pair's box pairs [m] (0: exact min)")
     collision_geometry: str = choice("boxes", "capsules", doc="Eq. 13 distance: the URDF boxes PyBullet collides, or capsules")

@@ -67,21 +67,27 @@ class JointPosition(_LinearFamily, name="joint_position", unit="rad", quantity="
         return [worst_margin(self, np.minimum(qj - lim.lower, lim.upper - qj), self.problem.km.joint_names, swing.t.numpy())]
 
 
-class JointVelocity(_LinearFamily, name="joint_velocity", unit="rad/s", quantity="velocity limit minus |velocity|"):
-    """|q_{j,i}| <= velocity limit on every joint's difference points (Eq. 12); without Eq. 11
+class JointVelocity(_LinearFamily, name="joint_velocity", unit="rad/s", quantity="planned velocity limit minus |velocity|"):
+    """|q_{j,i}| <= f x velocity limit on every joint's difference points (Eq. 12; f = ``offline.velocity_limit_fraction``,
+    1 in the paper: a margin below 1 leaves room for model error and delay); without Eq. 11
     (``offline.soles=false``) also the root's, bounded by :data:`ROOT_SPEED_WITHOUT_SOLES`."""
+
+    fraction: float = 1.0
+    """f of the rows (set by :meth:`build` from the config); the dense check holds the plan to it too."""
 
 
     @classmethod
     def build(cls, ctx: BuildContext) -> JointVelocity:
         p = ctx.problem
-        v = p.km.limits.velocity
+        v = ctx.off.velocity_limit_fraction * p.km.limits.velocity
         bounds = [(6 + j, -v[j], v[j]) for j in range(p.km.n_joints)]
         if not ctx.off.soles:  # nothing ties the (unactuated) root to the ground: bound its velocity instead
             bounds += [(k, -ROOT_SPEED_WITHOUT_SOLES[k // 3], ROOT_SPEED_WITHOUT_SOLES[k // 3]) for k in range(6)]
         d1, part = p.spline.difference_matrix(1).numpy(), p.elim.particular.numpy()
-        return cls(ctx, bounds, d1 @ p.elim.null.numpy(), lambda k: d1 @ part[:, k])
+        fam = cls(ctx, bounds, d1 @ p.elim.null.numpy(), lambda k: d1 @ part[:, k])
+        fam.fraction = float(ctx.off.velocity_limit_fraction)
+        return fam
 
     def margins(self, swing: DenseSwing) -> list[FamilyMargin]:
-        vel = self.problem.km.limits.velocity
+        vel = self.fraction * self.problem.km.limits.velocity
         return [worst_margin(self, vel - np.abs(swing.qd[:, 6:].numpy()), self.problem.km.joint_names, swing.t.numpy())]
