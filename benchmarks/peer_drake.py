@@ -181,8 +181,9 @@ def set_eq12_rows(prob, kind: str) -> int:
     joints = set(prob.km.joint_names)
     null, part = prob.elim.null.numpy(), prob.elim.particular.numpy()
     lim = prob.km.limits
+    vel = getattr(prob.family_of(JointVelocity), "fraction", 1.0) * lim.velocity  # offline.velocity_limit_fraction
     total = 0
-    for cls, deriv, lower, upper in ((JointPosition, 0, lim.lower, lim.upper), (JointVelocity, 1, -lim.velocity, lim.velocity)):
+    for cls, deriv, lower, upper in ((JointPosition, 0, lim.lower, lim.upper), (JointVelocity, 1, -vel, vel)):
         fam = prob.family_of(cls)
         keep = [i for i, lab in enumerate(fam.labels) if lab.split("[")[0] not in joints]
         rows, offs, labels = [fam.a[i] for i in keep], [fam.b[i] for i in keep], [fam.labels[i] for i in keep]
