@@ -1,0 +1,193 @@
+"""One QP of the balance-aware modification, solved by Clarabel directly or by cvxpy + Clarabel (compiled once).
+
+    min  1/2 y^T H y + c^T y
+    s.t. E y = e                      (the task rows: sweet spot and face normal at t_h)
+         G y >= g                     (the screened constraint rows and the speed row)
+         -radius <= y <= radius       (a trust region around the current plan)
+
+y are the reduced coordinates of :mod:`.balance` (f per DoF). Statuses (:data:`QP_STATUSES`): ``optimal``,
+``infeasible``, ``inaccurate`` (reduced accuracy), ``max_iterations``, ``solver_error``.
+
+Backends (``benchmarks/online_balance.py`` measures both on the same QPs):
+
+* :class:`ClarabelQP`: :class:`clarabel.DefaultSolver` with scipy CSC matrices, built per solve (the screened rows
+  change from update to update, and so does the sparsity);
+* :class:`CvxpyQP`: one DPP problem per (f, row budget) with ``cp.Parameter`` s for every matrix, compiled once
+  (:meth:`CvxpyQP.prepare`); unused rows are padded as ``0 >= -1``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import clarabel
+import cvxpy as cp
+import numpy as np
+import scipy.sparse as sparse
+
+QP_STATUSES = ("optimal", "infeasible", "inaccurate", "max_iterations", "solver_error")
+"""Every value :attr:`QPSolution.status` takes."""
+
+_CLARABEL_STATUS = {"Solved": "optimal", "AlmostSolved": "inaccurate", "PrimalInfeasible": "infeasible",
+                    "AlmostPrimalInfeasible": "infeasible", "MaxIterations": "max_iterations", "MaxTime": "max_iterations"}
+_CVXPY_STATUS = {"optimal": "optimal", "optimal_inaccurate": "inaccurate", "infeasible": "infeasible",
+                 "infeasible_inaccurate": "infeasible", "user_limit": "max_iterations"}
+SETTINGS = {"verbose": False, "presolve_enable": False, "tol_feas": 1e-9, "tol_gap_abs": 1e-9, "tol_gap_rel": 1e-9,
+            "tol_infeas_abs": 1e-9, "tol_infeas_rel": 1e-9, "max_iter": 60}
+"""Clarabel settings of both backends."""
+_CVXPY_SETTINGS = {k: v for k, v in SETTINGS.items() if k != "presolve_enable"}
+
+
+@dataclass(frozen=True)
+class QPData:
+    """One QP (see the module docstring).
+
+    Attributes:
+        hessian: (n, n) H (positive definite).
+        linear: (n,) c.
+        eq_matrix, eq_rhs: (n_eq, n) E, (n_eq,) e (n_eq may be 0).
+        ineq_matrix, ineq_rhs: (n_in, n) G (scipy sparse), (n_in,) g.
+        radius: the trust region's half width on every y_i.
+    """
+
+    hessian: np.ndarray
+    linear: np.ndarray
+    eq_matrix: np.ndarray
+    eq_rhs: np.ndarray
+    ineq_matrix: sparse.spmatrix
+    ineq_rhs: np.ndarray
+    radius: float | None
+
+    @property
+    def n(self) -> int:
+        """Variables."""
+        return self.eq_matrix.shape[1]
+
+
+@dataclass(frozen=True)
+class QPSolution:
+    """A QP's outcome: ``y`` (n,) when optimal (or inaccurate), else None; ``dual`` the multipliers of the rows
+    [E; G; box] (an infeasible QP: Clarabel's certificate, its large entries name the rows that conflict), or None."""
+
+    status: str
+    solver_status: str
+    y: np.ndarray | None
+    iterations: int
+    solve_time_s: float
+    dual: np.ndarray | None = None
+
+
+def stack_rows(blocks: list[sparse.csr_matrix], width: int) -> sparse.csc_matrix:
+    """The CSR blocks (each ``width`` wide) one below the other, as CSC (their arrays joined: no scipy vstack)."""
+    data = np.concatenate([b.data for b in blocks])
+    indices = np.concatenate([b.indices for b in blocks])
+    offsets = np.cumsum([0] + [b.nnz for b in blocks[:-1]])
+    indptr = np.concatenate([[0]] + [b.indptr[1:] + o for b, o in zip(blocks, offsets)])
+    return sparse.csr_matrix((data, indices, indptr), shape=(len(indptr) - 1, width)).tocsc()
+
+
+def identity_rows(n: int, sign: float) -> sparse.csr_matrix:
+    """sign * I (n, n) as CSR."""
+    return sparse.csr_matrix((np.full(n, sign), np.arange(n), np.arange(n + 1)), shape=(n, n))
+
+
+class ClarabelQP:
+    """Clarabel called directly (see the module docstring)."""
+
+    name = "clarabel"
+
+    def __init__(self) -> None:
+        self.settings = clarabel.DefaultSettings()
+        for key, value in SETTINGS.items():
+            setattr(self.settings, key, value)
+
+    def prepare(self, n: int, n_eq: int, rows: int) -> None:
+        """Nothing to compile (the solver is built per solve)."""
+
+    def solve(self, qp: QPData) -> QPSolution:
+        n = qp.n
+        box = [] if qp.radius is None else [identity_rows(n, 1.0), identity_rows(n, -1.0)]
+        a = stack_rows([sparse.csr_matrix(qp.eq_matrix), -qp.ineq_matrix, *box], n)
+        b = np.concatenate([qp.eq_rhs, -qp.ineq_rhs, np.full(n * len(box), qp.radius or 0.0)])
+        cones = [clarabel.ZeroConeT(len(qp.eq_rhs)), clarabel.NonnegativeConeT(len(qp.ineq_rhs) + len(box) * n)]
+        upper = np.triu(qp.hessian)
+        t0 = time.perf_counter()
+        try:
+            solver = clarabel.DefaultSolver(sparse.csc_matrix(upper), qp.linear, a, b, cones, self.settings)
+            sol = solver.solve()
+        except Exception as exc:  # a solver failure is a status, never an exception
+            return QPSolution("solver_error", f"clarabel: {exc}", None, 0, time.perf_counter() - t0)
+        text = str(sol.status)
+        status = _CLARABEL_STATUS.get(text, "solver_error")
+        y = np.asarray(sol.x, np.float64) if status in ("optimal", "inaccurate") else None
+        return QPSolution(status, text, y, int(sol.iterations), time.perf_counter() - t0, np.asarray(sol.z, np.float64))
+
+
+class CvxpyQP:
+    """cvxpy + Clarabel with parameters, one compiled problem per (variables, equalities, row budget) (see the module
+    docstring).
+
+    Args:
+        row_budget: inequality rows of a compiled problem; a QP with more rows gets the next multiple.
+    """
+
+    name = "cvxpy"
+
+    def __init__(self, row_budget: int = 160) -> None:
+        self.row_budget = row_budget
+        self._problems: dict[tuple[int, int, int], tuple] = {}
+
+    def _size(self, rows: int) -> int:
+        """The row budget a QP of ``rows`` inequality rows is compiled for."""
+        return self.row_budget * max(1, -(-rows // self.row_budget))
+
+    def prepare(self, n: int, n_eq: int, rows: int) -> None:
+        """Compile the problem of this size (the first solve canonicalises it)."""
+        key = (n, n_eq, self._size(rows))
+        if key in self._problems:
+            return
+        r = key[2]
+        y = cp.Variable(n)
+        root, linear = cp.Parameter((n, n)), cp.Parameter(n)  # H = root^T root
+        g_mat, g_rhs = cp.Parameter((r, n)), cp.Parameter(r)
+        radius = cp.Parameter(nonneg=True)
+        constraints = [g_mat @ y >= g_rhs, cp.abs(y) <= radius]
+        e_mat, e_rhs = (cp.Parameter((n_eq, n)), cp.Parameter(n_eq)) if n_eq else (None, None)
+        if e_mat is not None and e_rhs is not None:
+            constraints.append(e_mat @ y == e_rhs)
+            e_mat.value, e_rhs.value = np.zeros((n_eq, n)), np.zeros(n_eq)
+        problem = cp.Problem(cp.Minimize(0.5 * cp.sum_squares(root @ y) + linear @ y), constraints)
+        self._problems[key] = (problem, y, root, linear, e_mat, e_rhs, g_mat, g_rhs, radius)
+        root.value, linear.value = np.eye(n), np.zeros(n)
+        g_mat.value, g_rhs.value, radius.value = np.zeros((r, n)), -np.ones(r), 1.0
+        problem.solve(solver=cp.CLARABEL, **_CVXPY_SETTINGS)
+
+    def solve(self, qp: QPData) -> QPSolution:
+        rows, n_eq = len(qp.ineq_rhs), len(qp.eq_rhs)
+        self.prepare(qp.n, n_eq, rows)
+        problem, y, root, linear, e_mat, e_rhs, g_mat, g_rhs, radius = self._problems[(qp.n, n_eq, self._size(rows))]
+        size = g_mat.shape[0]
+        t0 = time.perf_counter()
+        root.value, linear.value = np.linalg.cholesky(qp.hessian).T, qp.linear
+        if e_mat is not None:
+            e_mat.value, e_rhs.value = qp.eq_matrix, qp.eq_rhs
+        g = np.zeros((size, qp.n))
+        g[:rows] = qp.ineq_matrix.toarray()
+        h = -np.ones(size)
+        h[:rows] = qp.ineq_rhs
+        g_mat.value, g_rhs.value, radius.value = g, h, qp.radius
+        try:
+            problem.solve(solver=cp.CLARABEL, **_CVXPY_SETTINGS)
+        except cp.error.SolverError as exc:
+            return QPSolution("solver_error", f"cvxpy SolverError: {exc}", None, 0, time.perf_counter() - t0)
+        text = str(problem.status)
+        status = _CVXPY_STATUS.get(text, "solver_error")
+        stats = problem.solver_stats
+        its = int(stats.num_iters) if stats is not None and stats.num_iters is not None else -1
+        value = None if y.value is None or status not in ("optimal", "inaccurate") else np.array(y.value, np.float64)
+        return QPSolution(status, f"cvxpy {text}", value, its, time.perf_counter() - t0)
+
+
+BACKENDS = {"clarabel": ClarabelQP, "cvxpy": CvxpyQP}
+"""QP backends by name."""

@@ -1,0 +1,182 @@
+"""The balance-aware online modification (stages/online/balance*.py) on a plan that needs no offline solve.
+
+The plan: the keypose artefact's initial pose held with the racket arm's shoulder moving and back (validate_plans.py's
+gentle swing) on the paper's 14 control points, t_h = 1.3 s, under ``offline.contact_wrench_mu=0.7`` (so the contact
+wrench family's rows are in the QP beside the ZMP and collision rows). References independent of the code under test:
+the spline evaluated by :class:`UniformBSpline` (continuity), the full :class:`RobotModel`'s forward kinematics and
+Jacobian (the task rows), the families' own rows at the modified plan (the first-order model), cvxpy as a peer QP solver.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from configs import conf
+from validate_plans import gentle_spline
+
+import swingopt.stages.online.balance as balance
+from swingopt.pipeline.artefacts import read_artefact
+from swingopt.robots.assembly import SWEET_SPOT_FRAME
+from swingopt.stages.keypose.messages import KeyPose, SupportPolygon
+from swingopt.stages.online.balance import BalanceModifier, balance_columns
+from swingopt.stages.online.balance_qp import ClarabelQP, CvxpyQP
+from swingopt.stages.online.modifier import ModifierContext, Target, make_modifier
+from swingopt.stages.online.plan import NORMAL_AXIS, load_plan
+from swingopt.stages.validate.reference import sole_poses
+
+HIT = 1.3
+DT = torch.float64
+
+
+@pytest.fixture(scope="module")
+def ctx(swing_model, pipeline_run: Path) -> ModifierContext:
+    kp = read_artefact(pipeline_run / "keypose.mcap", expected_stage="keypose")
+    q0 = np.array(kp.read("/keypose/poses", KeyPose)[0][1].q)
+    plan = load_plan(swing_model, gentle_spline(swing_model, q0, n_ctrl=14, hit_time_s=HIT), 1.0)
+    soles = sole_poses(kp.read_first("/keypose/support", SupportPolygon), swing_model)
+    return ModifierContext(plan, swing_model, conf("offline.contact_wrench_mu=0.7"), soles)
+
+
+def _fresh(ctx: ModifierContext) -> BalanceModifier:
+    mod = make_modifier("balance", ctx)
+    assert isinstance(mod, BalanceModifier)
+    return mod
+
+
+def _derivatives(ctx: ModifierContext, delta: np.ndarray, t: float) -> np.ndarray:
+    """(3, K) Delta theta, theta', theta'' at t of a control-point change (UniformBSpline's own evaluation)."""
+    c, tt = torch.as_tensor(delta), torch.tensor([t], dtype=DT)
+    return np.stack([ctx.plan.spline.evaluate(c, tt, o)[0].numpy() for o in range(3)])
+
+
+def test_continuity_at_t_c_the_ends_and_the_task_rows_hold_to_1e_9(ctx):
+    mod, plan, km = _fresh(ctx), ctx.plan, ctx.sm.kinematics
+    goal = plan.hit_position + np.array([0.0, 0.0, -0.02])
+    axis = np.cross(plan.hit_normal, [0.0, 0.0, 1.0])
+    normal = plan.hit_normal + 0.03 * axis / np.linalg.norm(axis)  # 1.7 deg off the plan's: the normal rows move too
+    normal /= np.linalg.norm(normal)
+    res = mod.update(0.9, Target(goal, normal))
+    assert res.status == "applied" and res.qp_status == "optimal"
+    delta = np.array(mod.ctrl) - np.array(plan.ctrl)
+    moved = np.flatnonzero(np.abs(delta).max(0) > 0)
+    assert set(moved) <= set(balance_columns(plan)) and set(plan.arm_columns) & set(moved)
+    assert not set(range(6)) & set(moved)  # the root and the legs keep their splines exactly
+    assert np.abs(_derivatives(ctx, delta, 0.9)).max() < 1e-9  # theta, theta', theta'' continuous at t_c
+    assert np.abs(_derivatives(ctx, delta, plan.spline.duration)).max() < 1e-9  # Eq. 10 at t_f
+    assert res.acceleration_jump < 1e-9
+    # the task in the linearised model: the full model's Jacobian at the plan's theta(t_h) before the update
+    q_h = torch.as_tensor(plan.spline.evaluate(torch.as_tensor(np.array(plan.ctrl)), torch.tensor([HIT], dtype=DT))[0])
+    dq = _derivatives(ctx, delta, HIT)[0]
+    pose = km.frame_pose(q_h, SWEET_SPOT_FRAME)[0].numpy()
+    jac = km.jacobian(q_h, SWEET_SPOT_FRAME)[0].numpy()
+    assert np.abs(pose[:3, 3] + jac[:3] @ dq - goal).max() < 1e-9
+    n = pose[:3, NORMAL_AXIS]
+    tangents = np.linalg.svd(normal[None])[2][1:]  # two unit vectors orthogonal to the target normal
+    assert np.abs(tangents @ n).max() > 0.02  # the rows start away from the target normal
+    assert np.abs(tangents @ (n + np.cross(jac[3:] @ dq, n))).max() < 1e-9
+    # and the exact plan after one Newton step: within the step's second-order term
+    assert 0 < np.linalg.norm(res.planned.position - goal) < 2e-3
+    assert np.linalg.norm(mod.planned().position - plan.hit_position) > 0.018
+
+
+def test_the_linearised_rows_decay_quadratically_against_the_families_own(ctx):
+    lr = _fresh(ctx).model.rows
+    rng = np.random.default_rng(7)
+    d = rng.normal(size=lr.n_vars)
+    d /= np.linalg.norm(d)
+
+    def plan_at(z: np.ndarray) -> np.ndarray:
+        ctrl = np.array(ctx.plan.ctrl)
+        ctrl[:, lr.columns] += lr.null @ z.reshape(len(lr.columns), -1).T
+        return ctrl
+
+    for samples, base in ((lr.samples, np.zeros(lr.n_vars)), (None, 0.3 * rng.normal(size=lr.n_vars) / np.sqrt(lr.n_vars))):
+        model = samples if samples is not None else lr.linearise(plan_at(base))
+        assert np.abs(model.predict(base) - lr.exact_samples(plan_at(base))).max() < 1e-12  # exact at its own point
+        errors = [np.abs(lr.exact_samples(plan_at(base + e * d)) - model.predict(base + e * d)).max() for e in (0.04, 0.02, 0.01)]
+        assert errors[2] > 0.0
+        for big, small in zip(errors, errors[1:]):
+            assert 3.0 < big / small < 5.0, errors  # second order: halving the step quarters the error
+    for lim in lr.limits:  # linear rows: the model is exact
+        ctrl = plan_at(0.5 * d)
+        np.testing.assert_allclose(lim.predict(0.5 * d, np.arange(len(lim.interval))), lim.exact(ctrl, lr.columns), atol=1e-12)
+
+
+def test_a_zero_target_change_leaves_the_plan_bit_identical(ctx):
+    mod, plan = _fresh(ctx), ctx.plan
+    mod.prepare([0.0, 0.3, 0.9])
+    assert mod.ctrl.tobytes() == np.array(plan.ctrl).tobytes()
+    for t in (0.0, 0.3, 0.9):
+        res = mod.update(t, Target(plan.hit_position.copy(), plan.hit_normal))
+        assert res.status == "unchanged" and not res.flagged and res.qp_status == "not_run"
+    assert mod.ctrl.tobytes() == np.array(plan.ctrl).tobytes()
+    assert not mod.coordinates.any()
+
+
+def test_a_screened_out_row_that_the_step_violates_is_brought_back(ctx, monkeypatch):
+    plan = ctx.plan
+    goal = Target(plan.hit_position + np.array([0.0, 0.0, -0.1]), plan.hit_normal)
+    monkeypatch.setattr(balance, "WORKING_SET", False)
+    monkeypatch.setattr(balance, "SCREEN", {})  # every row above its threshold (0): the first QP holds none that have slack
+    mod = _fresh(ctx)
+    ub = mod.basis_at(0.9)
+    value = ub.rows.values(mod.coordinates, mod.model.rows.samples)
+    res = mod.update(0.9, goal)
+    assert res.status == "applied" and res.qp_status == "optimal" and mod.last_rounds >= 2
+    after = ub.rows.values(mod.coordinates, mod.model.rows.samples)
+    assert (after >= np.minimum(value, ub.headroom) - 1e-7).all()  # every row after t_c, screened out or not
+    monkeypatch.setattr(balance, "MAX_ROUNDS", 1)  # without the check's second solve the step violates rows
+    once = _fresh(ctx)
+    res = once.update(0.9, goal)
+    assert res.status == "qp_rows_violated" and res.flagged and once.ctrl.tobytes() == np.array(plan.ctrl).tobytes()
+
+
+def test_an_out_of_reach_target_fails_with_its_named_status(ctx):
+    mod, plan = _fresh(ctx), ctx.plan
+    res = mod.update(0.3, Target(plan.hit_position + np.array([0.0, 0.0, 3.0]), plan.hit_normal))
+    assert res.status == "ik_out_of_reach" and res.ik_status == "out_of_reach" and res.qp_status == "not_run" and res.flagged
+    assert mod.ctrl.tobytes() == np.array(plan.ctrl).tobytes()
+    assert np.array_equal(res.planned.position, mod.planned().position)
+
+
+def test_a_task_the_rows_forbid_gets_the_closest_step_they_allow(ctx):
+    mod, plan = _fresh(ctx), ctx.plan
+    goal = plan.hit_position + np.array([0.0, 0.0, -0.05])
+    ub = mod.basis_at(1.1)
+    value = ub.rows.values(mod.coordinates, mod.model.rows.samples)
+    res = mod.update(1.1, Target(goal, plan.hit_normal))
+    assert res.status == "applied" and res.qp_status == "partial" and not res.flagged
+    assert mod.last_blockers and mod.last_blockers[0][0].startswith("task")
+    assert 0.005 < np.linalg.norm(res.planned.position - goal) < 0.045  # closer than before, not there
+    after = ub.rows.values(mod.coordinates, mod.model.rows.samples)
+    assert (after >= np.minimum(value, ub.headroom) - 1e-7).all()
+
+
+class _Recorder:
+    """The real Clarabel backend, keeping the QPs it solved."""
+
+    def __init__(self) -> None:
+        self.inner, self.seen = ClarabelQP(), []
+
+    def solve(self, qp):
+        out = self.inner.solve(qp)
+        self.seen.append((qp, out))
+        return out
+
+
+def test_clarabel_direct_and_cvxpy_give_the_same_step(ctx):
+    mod, plan = _fresh(ctx), ctx.plan
+    mod.qp = _Recorder()
+    mod.update(0.9, Target(plan.hit_position + np.array([0.0, 0.0, -0.1]), plan.hit_normal))
+    assert len(mod.qp.seen) >= 2
+    peer = CvxpyQP(row_budget=64)
+    for qp, out in mod.qp.seen:
+        other = peer.solve(qp)
+        assert out.status == other.status == "optimal"
+        assert out.y is not None and other.y is not None
+        assert np.abs(out.y - other.y).max() < 1e-6 * max(1.0, np.abs(out.y).max())
+        assert np.abs(qp.eq_matrix @ out.y - qp.eq_rhs).max() < 1e-9
+        assert (qp.ineq_matrix @ out.y >= qp.ineq_rhs - 1e-9).all() and (np.abs(out.y) <= qp.radius + 1e-9).all()
