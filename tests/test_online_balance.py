@@ -9,12 +9,14 @@ Jacobian (the task rows), the families' own rows at the modified plan (the first
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
 from configs import conf
+from online_fixtures import write_gentle_offline
 from validate_plans import gentle_spline
 
 import swingopt.stages.online.balance as balance
@@ -23,9 +25,12 @@ from swingopt.robots.assembly import SWEET_SPOT_FRAME
 from swingopt.stages.keypose.messages import KeyPose, SupportPolygon
 from swingopt.stages.online.balance import BalanceModifier, balance_columns
 from swingopt.stages.online.balance_qp import ClarabelQP, CvxpyQP
+from swingopt.stages.online.case import CaseSpec, load_world, run_case
 from swingopt.stages.online.modifier import ModifierContext, Target, make_modifier
 from swingopt.stages.online.plan import NORMAL_AXIS, load_plan
 from swingopt.stages.validate.reference import sole_poses
+from swingopt.stages.validate.run import simulate
+from swingopt.stages.validate.settings import RunSpec
 
 HIT = 1.3
 DT = torch.float64
@@ -180,3 +185,16 @@ def test_clarabel_direct_and_cvxpy_give_the_same_step(ctx):
         assert np.abs(out.y - other.y).max() < 1e-6 * max(1.0, np.abs(out.y).max())
         assert np.abs(qp.eq_matrix @ out.y - qp.eq_rhs).max() < 1e-9
         assert (qp.ineq_matrix @ out.y >= qp.ineq_rhs - 1e-9).all() and (np.abs(out.y) <= qp.radius + 1e-9).all()
+
+
+@pytest.mark.slow
+def test_zero_drift_in_pybullet_runs_the_unmodified_swing(swing_model, pipeline_run, tmp_path):
+    offline = write_gentle_offline(tmp_path / "offline.mcap", swing_model, pipeline_run / "keypose.mcap")
+    world = load_world(conf("online.methods=[balance]"), offline)
+    out = run_case(world, CaseSpec("balance", (0.0, 0.0), "single", None), keep_run=True)
+    assert out.run is not None and not out.run.splices
+    assert all(r.result.status == "unchanged" and r.reference_samples == 0 for r in out.records)
+    plain = simulate(world.sm, world.physics.reference, replace(RunSpec.of(conf().validate, "nominal"), progress_every_s=0.0))
+    for key in plain.arrays:
+        assert out.run.arrays[key].tobytes() == plain.arrays[key].tobytes(), key
+    assert out.message.success and out.message.updates_applied == 0
