@@ -132,10 +132,10 @@ def _balance_installed() -> bool:
 
 @pytest.fixture(scope="module")
 def swept(offline, tmp_path_factory) -> Path:
-    """online.mcap of a CLI run with a tiny sweep: +z bisection to 0.02 m/s and a 2 x 2 map."""
+    """online.mcap of a CLI run with a tiny sweep: +z bisection to 0.01 m/s (one probe) and a 2 x 2 map."""
     tmp = tmp_path_factory.mktemp("online_cli")
     proc = _cli(tmp, f"inputs.offline={offline}", "online.delta_r_m_s=[0.0,-0.04]", "online.sweep.enabled=true",
-                "online.sweep.directions=[+z]", "online.sweep.max_rate_m_s=0.02", "online.sweep.map_points=[2,2]",
+                "online.sweep.directions=[+z]", "online.sweep.max_rate_m_s=0.015", "online.sweep.map_points=[2,2]",
                 "online.sweep.map_x_m_s=[-0.02,0.02]", "online.sweep.map_z_m_s=[-0.04,0.04]", "online.sweep.n_jobs=1",
                 "online.sweep.progress=false")
     out, err = proc.communicate(timeout=600)
