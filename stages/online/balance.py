@@ -76,6 +76,8 @@ GROUP_WEIGHTS = {"torso": 4.0}
 whole upper body (a longer lever on the sweet spot than any arm joint, and the heaviest change of the ZMP)."""
 SPEED_FLOOR = 0.97
 """The normal speed at t_h stays at least this fraction of the unmodified plan's (when that is positive)."""
+CUMULATIVE = True
+"""The objective measures the whole modification from the offline plan (True) or this update's change (False)."""
 TRUST_REGION = 0.25
 """|y_i| per update [rad]."""
 REGULARISATION = 1e-6
@@ -99,7 +101,7 @@ WORKING_SET = True
 """Start each QP with the rows active at the previous update and those the task's own step violates (True), or with
 every row below its :data:`SCREEN` threshold (False); the check brings back the rest either way."""
 RELINEARISE_LATENCY_S: float | None = 0.25
-"""A background re-linearisation of the per-sample rows at the plan of an applied update (0.1-0.2 s CPU here:
+"""A background re-linearisation of the per-sample rows at the plan of an applied update (0.2 s CPU here:
 :meth:`BalanceModifier.run_background`) is used from the first update this long after it [s, swing time]; one at a
 time (None: the offline plan's linearisation throughout). On paper_cwc it turned +x 0.22 m/s from a self-collision
 of the left arm (LARM_LINK2-LARM_LINK5, 1.8 cm deeper than the offline linearisation predicted) into a success."""
@@ -367,7 +369,8 @@ class BalanceModifier:
         value = ub.rows.values(self._d, self._samples)
         need = np.minimum(value, ub.headroom) - value  # each row: a y >= need
         eq, eq_rhs, speed_row, speed_rhs = self._task_rows(ub, task)
-        exact = QPData(ub.hessian, ub.pull @ self._d, eq, eq_rhs, speed_row, speed_rhs, TRUST_REGION)
+        exact = QPData(ub.hessian, ub.pull @ self._d if CUMULATIVE else np.zeros(len(ub.hessian)), eq, eq_rhs, speed_row, speed_rhs,
+                       TRUST_REGION)
         active = self._first_rows(ub, value, need, exact)
         sol = QPSolution("infeasible", "not run: the last update met its task only in part", None, 0, 0.0)
         if not self._soft_first:

@@ -3,7 +3,8 @@
 The offline NLP (:class:`~swingopt.stages.offline.problem.SwingProblem`) is rebuilt around the plan: its spline
 (n_ctrl, degree, t_f of ``/offline/spline``), Eq. 10's elimination ``P = P_part + N Z`` through the plan's own
 theta(0) and theta(t_f), and the families of ``offline.*`` (:func:`~swingopt.stages.offline.problem.build_problem`)
-with the online margins :data:`ONLINE_MARGINS`, on a grid of :data:`GRID_RATE_HZ`. At x_0 = [vec(Z_0), t_h] (the
+with the online margins :data:`ONLINE_MARGINS`, on a grid of :data:`GRID_RATE_HZ` (the collision family's refined to
+:data:`FAST_GRID_RATE_HZ` around t_h, where the racket is fastest). At x_0 = [vec(Z_0), t_h] (the
 offline plan) each per-sample family's :meth:`~swingopt.stages.offline.families.base.Family.rows` gives its values
 c_0 and exact Jacobian, of which the columns of the changed DoF are kept, so that for a plan Z = Z_0 + D
 
@@ -42,14 +43,26 @@ from swingopt.stages.offline.families.base import EQUALITY, LINEAR, Family
 from swingopt.stages.offline.problem import SwingProblem, build_problem
 from swingopt.stages.online.plan import SwingPlan
 
-ONLINE_MARGINS = {"zmp_margin_m": 0.01, "collision_margin_m": 0.01}
+ONLINE_MARGINS = {"zmp_margin_m": 0.01, "collision_margin_m": 0.02}
 """``offline.*`` margins the online rows use instead of the plan's: epsilon_b of Eq. 14 [m] and epsilon_c of Eq. 13 [m].
-The offline optimum sits on its own margins (the ZMP 2 cm from edge 0 from 2.45 s on: the final pose's COM), so the
-offline values would forbid every change that moves those rows; half the ZMP margin and a third of the collision
-margin stay for the tracking error in PyBullet."""
+The offline optimum sits on its own margins (the ZMP 2 cm from edge 0 from 2.45 s on: the final pose's COM; collision
+pairs at 3 cm), so the offline values would forbid every change that moves those rows. Half the ZMP margin stays for
+the tracking error in PyBullet; 2 cm of the collision margin for that and the first-order model's error (the box
+distances' soft minimum bends sharply: at 1 cm, RACKET-LARM_LINK4 ended 0.8 cm deeper than its linearisation, a
+contact in PyBullet at +z 0.16 m/s)."""
+EXTRA_COLLISION_PAIRS = (("RACKET", "CHEST_LINK1"),)
+"""Eq. 13 pairs beside ``offline.extra_collision_pairs`` and robot.yaml's: the racket met CHEST_LINK1 in PyBullet at
++z 0.30 m/s (a pair the offline swing never comes near)."""
 GRID_RATE_HZ = 20.0
 """Rate of the per-sample rows' grid over [0, t_f] [Hz]: the offline NLP's (at 40 Hz: the same planned outcomes on
 paper_cwc, the QP part's p99 3.6 times longer)."""
+FAST_FAMILIES = ("collision",)
+"""Families whose grid is refined around t_h (:data:`FAST_WINDOW_S`, :data:`FAST_GRID_RATE_HZ`)."""
+FAST_WINDOW_S = (-0.1, 0.4)
+"""The window around t_h [s] where the racket moves fastest (up to 16 m/s): on the 20 Hz grid alone the modified swing
+of +z 0.30 m/s passed RACKET through LARM_LINK4 at 1.462 s, between two grid times that both kept 3 cm."""
+FAST_GRID_RATE_HZ = 250.0
+"""Rate of the refined times in the window [Hz]."""
 LIMIT_SUBDIVISIONS = 2
 """Sub-pieces per knot interval of the Bernstein limit rows."""
 
@@ -137,16 +150,23 @@ def plan_problem(plan: SwingPlan, sm: SwingModel, soles: dict[str, SolePose], of
         plan: the offline plan.
         sm: the swing model.
         soles: the plan's fixed soles.
-        off: the ``offline`` config group (the families' settings; :data:`ONLINE_MARGINS` replace its margins).
+        off: the ``offline`` config group (the families' settings; :data:`ONLINE_MARGINS` replace its margins,
+            :data:`EXTRA_COLLISION_PAIRS` join its pairs).
     """
     msg = plan.message
-    settings = {"n_ctrl": msg.n_ctrl, "degree": msg.degree, "duration_s": msg.duration_s, **ONLINE_MARGINS}
+    pairs = [list(p) for p in off.extra_collision_pairs] + [list(p) for p in EXTRA_COLLISION_PAIRS]
+    settings = {"n_ctrl": msg.n_ctrl, "degree": msg.degree, "duration_s": msg.duration_s, "extra_collision_pairs": pairs, **ONLINE_MARGINS}
     online_off = dataclasses.replace(off, **settings)
     ctrl = torch.as_tensor(np.array(plan.ctrl))
     ends = torch.tensor([0.0, plan.hit_time, plan.spline.duration], dtype=DT)
     key_poses = plan.spline.evaluate(ctrl, ends).numpy()  # theta(0), theta(t_h), theta(t_f): Eq. 10 through the plan itself
     problem = build_problem(sm, key_poses, soles, online_off)
     problem.set_grid(plan.spline.sample_times(GRID_RATE_HZ))
+    lo, hi = (min(max(plan.hit_time + w, 0.0), plan.spline.duration) for w in FAST_WINDOW_S)
+    fast = np.arange(lo, hi, 1.0 / FAST_GRID_RATE_HZ)
+    for fam in problem.families:
+        if fam.name in FAST_FAMILIES:
+            problem.refine_grid(fast, family=fam.name)
     return problem
 
 
