@@ -24,14 +24,17 @@ the minimum by at most s log(number of box pairs), and by s log 2 where two are 
 
 from __future__ import annotations
 
+import contextlib
 import os
 import tempfile
 
 import numpy as np
+import pybullet as p
 import torch
 from scipy.spatial.transform import Rotation
 
 from swingopt.robots.model import RobotModel
+from swingopt.robots.rotations import skew
 
 DT = torch.float64
 _MOVABLE = (0, 1)  # pybullet.JOINT_REVOLUTE, pybullet.JOINT_PRISMATIC
@@ -66,8 +69,6 @@ class BoxPairDistances:
 
     # ------------------------------------------------------------------ client
     def _connect(self) -> None:
-        import pybullet as p
-
         self._p = p
         cid = p.connect(p.DIRECT)
         self._cid = cid
@@ -115,10 +116,8 @@ class BoxPairDistances:
     def close(self) -> None:
         """Disconnect the private PyBullet client (idempotent)."""
         if getattr(self, "_cid", None) is not None:
-            try:
+            with contextlib.suppress(Exception):  # at interpreter shutdown PyBullet may be gone already
                 self._p.disconnect(physicsClientId=self._cid)
-            except Exception:  # noqa: BLE001 - interpreter shutdown
-                pass
             self._cid = None
 
     def __del__(self) -> None:
@@ -179,8 +178,6 @@ class BoxPairDistances:
         d d / d q = n^T (J_{p_A} - J_{p_B}) with n the unit normal from B to A and
         J_p = J_v - [p - o]x J_omega the Jacobian of the closest point held fixed in its link.
         """
-        from swingopt.robots.rotations import skew
-
         q = torch.as_tensor(q, dtype=DT).detach()
         dist, parts = self._closest(q.numpy())
         km = self.model

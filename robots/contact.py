@@ -421,38 +421,11 @@ def joint_torques(
     """
     tables = _tree_tables(tree)
     lm = motion if motion is not None else tree.link_motion(q, qd, qdd)
-    m = tree.mass.unsqueeze(-1)
-    g = _gravity(gravity)
-    force = m * (lm.com_acc - g)  # (T, L, 3)
-    inertia_w = torch.einsum("tlij,ljk,tlmk->tlim", lm.rotation, tree.inertia_local, lm.rotation)
-    iw = torch.einsum("tlij,tlj->tli", inertia_w, lm.omega)
-    moment = (torch.linalg.cross(lm.com, force, dim=-1) + torch.einsum("tlij,tlj->tli", inertia_w, lm.omega_dot)
-              + torch.linalg.cross(lm.omega, iw, dim=-1))
-    origin = lm.com - torch.einsum("tlij,lj->tli", lm.rotation, tree.com_local)  # link frame origins (T, L, 3)
-
-    n_links = tree.n_links
-    ext_f, ext_n = [], []
-    index = tables["index"]
-    onehot = []
-    for side, (fs, ns) in foot.items():
-        if side not in foot_links or foot_links[side] not in index:
-            raise KeyError(f"foot {side!r}: foot_links must name one of the tree's links, got {foot_links.get(side)!r}")
-        k = index[foot_links[side]]
-        fs = torch.as_tensor(fs, dtype=DTYPE)
-        ns = torch.as_tensor(ns, dtype=DTYPE)
-        if centers is not None and side in centers:
-            c = _center(centers[side]).expand_as(fs)
-        else:
-            c = origin[:, k]
-        ext_f.append(fs)
-        ext_n.append(ns + torch.linalg.cross(c, fs, dim=-1))
-        e = torch.zeros(n_links, dtype=DTYPE)
-        e[k] = 1.0
-        onehot.append(e)
-    if ext_f:
-        sel = torch.stack(onehot, 0)  # (S, L)
-        force = force - torch.einsum("sl,tsc->tlc", sel, torch.stack(ext_f, 1))
-        moment = moment - torch.einsum("sl,tsc->tlc", sel, torch.stack(ext_n, 1))
+    force, moment, origin = _link_wrenches(tree, lm, gravity)
+    sel, ext_f, ext_n = _foot_loads(foot, foot_links, centers, origin, tables["index"], tree.n_links)
+    if sel is not None:
+        force = force - torch.einsum("sl,tsc->tlc", sel, ext_f)
+        moment = moment - torch.einsum("sl,tsc->tlc", sel, ext_n)
 
     sub = tables["subtree"]
     f_sub = torch.einsum("ik,tkc->tic", sub, force)
@@ -465,3 +438,58 @@ def joint_torques(
     if return_root_residual:
         return tau, torch.cat([f_sub[:, 0], n_sub[:, 0]], -1)
     return tau
+
+
+def _link_wrenches(tree: RigidBodyTree, lm: LinkMotion, gravity: float) -> tuple[Tensor, Tensor, Tensor]:
+    """The wrench each link needs for its motion, and the link frame origins (step of :func:`joint_torques`).
+
+    Returns:
+        force F_i = m_i (a_ci - g) (T, L, 3) [N]; moment N_i = c_i x F_i + I_i omega_dot_i + omega_i x I_i omega_i
+        about the world origin (T, L, 3) [N m]; the link frame origins (T, L, 3) [m]; world axes.
+    """
+    m = tree.mass.unsqueeze(-1)
+    g = _gravity(gravity)
+    force = m * (lm.com_acc - g)  # (T, L, 3)
+    inertia_w = torch.einsum("tlij,ljk,tlmk->tlim", lm.rotation, tree.inertia_local, lm.rotation)
+    iw = torch.einsum("tlij,tlj->tli", inertia_w, lm.omega)
+    moment = (torch.linalg.cross(lm.com, force, dim=-1) + torch.einsum("tlij,tlj->tli", inertia_w, lm.omega_dot)
+              + torch.linalg.cross(lm.omega, iw, dim=-1))
+    origin = lm.com - torch.einsum("tlij,lj->tli", lm.rotation, tree.com_local)  # link frame origins (T, L, 3)
+    return force, moment, origin
+
+
+def _foot_loads(
+    foot: Mapping[str, tuple[Tensor, Tensor]],
+    foot_links: Mapping[str, str],
+    centers: Mapping[str, object] | None,
+    origin: Tensor,
+    index: Mapping[str, int],
+    n_links: int,
+) -> tuple[Tensor | None, Tensor, Tensor]:
+    """The floor's wrenches on the feet as loads on links (step of :func:`joint_torques`).
+
+    Args:
+        foot, foot_links, centers: as in :func:`joint_torques`.
+        origin: (T, L, 3) link frame origins [m]; index: link name -> link index; n_links: L.
+
+    Returns:
+        ``(sel, f, n)``: the (S, L) one-hot link of each of the S feet (None when there are none), their forces
+        (T, S, 3) [N] and moments about the world origin n_s + c_s x f_s (T, S, 3) [N m].
+    """
+    ext_f, ext_n, onehot = [], [], []
+    for side, (fs, ns) in foot.items():
+        if side not in foot_links or foot_links[side] not in index:
+            raise KeyError(f"foot {side!r}: foot_links must name one of the tree's links, got {foot_links.get(side)!r}")
+        k = index[foot_links[side]]
+        fs = torch.as_tensor(fs, dtype=DTYPE)
+        ns = torch.as_tensor(ns, dtype=DTYPE)
+        c = _center(centers[side]).expand_as(fs) if centers is not None and side in centers else origin[:, k]
+        ext_f.append(fs)
+        ext_n.append(ns + torch.linalg.cross(c, fs, dim=-1))
+        e = torch.zeros(n_links, dtype=DTYPE)
+        e[k] = 1.0
+        onehot.append(e)
+    if not ext_f:
+        empty = origin.new_zeros((origin.shape[0], 0, 3))
+        return None, empty, empty
+    return torch.stack(onehot, 0), torch.stack(ext_f, 1), torch.stack(ext_n, 1)

@@ -26,6 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
+from scipy.optimize import linprog
+from scipy.spatial import ConvexHull
 
 from swingopt.robots.description import SoleSpec
 from swingopt.robots.support import SolePose
@@ -75,8 +77,6 @@ class ContactWrenchCone:
     @classmethod
     def of(cls, soles: dict[str, SolePose], specs: dict[str, SoleSpec], mu: float) -> ContactWrenchCone:
         """The cone of both soles' corners with friction coefficient ``mu`` (> 0)."""
-        from scipy.spatial import ConvexHull
-
         if not mu > 0:
             raise ValueError(f"friction coefficient {mu}: must be > 0")
         corners = _corners(soles, specs)
@@ -154,8 +154,6 @@ def friction_needed(f: np.ndarray, n: np.ndarray, soles: dict[str, SolePose], sp
 
 def _feasible(corners: np.ndarray, origin: np.ndarray, mu: float, w: np.ndarray) -> bool:
     """Whether w = (f, n about origin) is a non-negative combination of the cone's generators (LP)."""
-    from scipy.optimize import linprog
-
     gens = _generators(corners, origin, mu)
     res = linprog(np.zeros(len(gens)), A_eq=gens.T, b_eq=w, bounds=(0, None), method="highs")
     return res.status == 0
@@ -228,7 +226,7 @@ def distribute_wrench(f: np.ndarray, n: np.ndarray, soles: dict[str, SolePose], 
         soles, specs: sole poses and rectangles; mu: friction coefficient of the pyramids.
         fit_weight: weight of the wrench fit against the force norm [1].
     """
-    import cvxpy as cp
+    import cvxpy as cp  # heavy (~0.3 s): only the feed-forward split needs it, not the offline cone's users
 
     corners = _corners(soles, specs)
     origin = 0.5 * (soles["left"].position + soles["right"].position)

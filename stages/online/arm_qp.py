@@ -176,7 +176,7 @@ class _ClarabelBackend:
     name = "clarabel"
 
     def __init__(self, settings: dict) -> None:
-        import clarabel
+        import clarabel  # only the backend that online.qp_backend picks imports its solver
 
         self._clarabel = clarabel
         self._settings = settings
@@ -238,7 +238,7 @@ class _CvxpyBackend:
     name = "cvxpy"
 
     def __init__(self, settings: dict) -> None:
-        import cvxpy as cp
+        import cvxpy as cp  # heavy (~0.3 s), and only when online.qp_backend picks it
 
         self._cp = cp
         self._settings = settings

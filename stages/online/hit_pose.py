@@ -56,7 +56,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.linalg.lapack import dgesv, dpotrf
@@ -141,6 +141,28 @@ class _Outcome:
     stalled: bool
     iterations: int
     held: np.ndarray  # (n,) int8: -1 at lower, +1 at upper, 0 free
+
+
+@dataclass
+class _Search:
+    """The state of one :meth:`HitPoseSolver._newton` search: its fixed data, then what the iterations update."""
+
+    ref: np.ndarray  # (n,) theta_h, the posture the solution stays close to [rad]
+    point: np.ndarray
+    normal: np.ndarray
+    tangents: np.ndarray
+    limits: bool
+    lower: np.ndarray  # (n,) [rad]; -inf without limits
+    upper: np.ndarray
+    s: _Iterate  # the current iterate
+    held: np.ndarray  # (n,) int8: -1 held at lower, +1 at upper, 0 free
+    best_l1: float  # SQP progress on the task: |r|_1 when it last halved
+    mu: float = 0.0  # > 0: Levenberg-Marquardt restoration of the task, without the posture
+    nu: np.ndarray | None = None  # task multipliers of the last SQP step
+    rho: float = 0.0  # weight of the task in the l1 merit function
+    slow: int = 0  # SQP steps since |r|_1 last halved
+    lm_phi: list[float] = field(default_factory=list)  # ||r||^2 after each restoration step
+    it: int = 0
 
 
 class HitPoseSolver:
@@ -307,6 +329,7 @@ class HitPoseSolver:
 
     def _newton(self, ref: np.ndarray, start: np.ndarray, point: np.ndarray, normal: np.ndarray,
                 tangents: np.ndarray, limits: bool) -> _Outcome:
+        """The SQP iterations from ``start`` (see the module docstring): SQP steps while ``mu == 0``, else restoration."""
         n = len(ref)
         inf = np.full(n, np.inf)
         lower, upper = (self.lower, self.upper) if limits else (-inf, inf)
@@ -315,93 +338,105 @@ class HitPoseSolver:
             held[start <= lower] = -1
             held[start >= upper] = 1
         s = self._evaluate(start, point, normal, tangents)
-        mu = 0.0  # > 0: Levenberg-Marquardt restoration of the task, without the posture
-        nu = None  # task multipliers of the last SQP step
-        rho = 0.0  # weight of the task in the l1 merit function
-        best_l1, slow = s.l1, 0  # SQP progress on the task: steps since |r|_1 last halved
-        lm_phi: list[float] = []  # ||r||^2 after each restoration step
-        it = 0
-        while it < self.max_iterations:
-            it += 1
-            e = s.theta - ref
-            if mu == 0.0:
-                while True:  # the step's QP over the joints not held; release limits that pull
-                    step, nu_new, grad = self._kkt_step(s, e, held, nu, tangents)
-                    release = _wrong_limit(held, grad) if limits else -1
-                    if release < 0:
-                        break
-                    held[release] = 0
-                nu = nu_new
-                big = float(np.abs(step).max())
-                if big <= self.step_tolerance_rad:  # posture stationary, limits hold: polish and stop
-                    polished = s.theta + step
-                    if bool(((polished >= lower) & (polished <= upper)).all()):
-                        final = self._evaluate(polished, point, normal, tangents, with_jacobian=False)
-                        if self._meets_task(final):  # the last Newton step, checked without its Jacobian
-                            return _Outcome(final, True, False, it, held)
-                    if self._meets_task(s):
-                        return _Outcome(s, True, False, it, held)
-                # l1 merit f + rho |r|_1 and its derivative along the step (J x = -r)
-                rho = max(rho, 1.5 * float(np.abs(nu).max()) + 1e-6)
-                merit = 0.5 * float(e @ e) + rho * s.l1
-                slope = float(e @ step) - rho * s.l1
-                accepted = None
-                alpha_max, block = self._ratio(s.theta, step, big, lower, upper)
-                alpha = alpha_max
-                for _ in range(_BACKTRACKS):
-                    trial = self._evaluate(self._move(s.theta, step, alpha, block if alpha == alpha_max else -1,
-                                                      lower, upper), point, normal, tangents)
-                    et = trial.theta - ref
-                    merit_trial = 0.5 * float(et @ et) + rho * trial.l1
-                    if merit_trial <= merit + 1e-4 * alpha * slope or (
-                            merit_trial <= merit and trial.largest < NEWTON_REGION):
-                        accepted = trial
-                        break
-                    alpha *= 0.5
-                    block = -1
-                if accepted is None:  # no progress along the SQP step: restore the task first
-                    mu, nu = _MU_START, None
-                    continue
-                if block >= 0 and alpha == alpha_max:
-                    held[block] = 1 if step[block] > 0 else -1
-                    nu = None
-                s = accepted
-                if s.l1 < 0.5 * best_l1:
-                    best_l1, slow = s.l1, 0
-                else:
-                    slow += 1
-                    if slow >= _SLOW_STEPS and s.largest > _RESTORED:
-                        # the merit trades task for posture: the target may be out of reach; restore
-                        mu, nu, slow, lm_phi = _MU_START, None, 0, []
+        st = _Search(ref, point, normal, tangents, limits, lower, upper, s, held, best_l1=s.l1)
+        while st.it < self.max_iterations:
+            st.it += 1
+            done = self._sqp_iteration(st) if st.mu == 0.0 else self._restoration_iteration(st)
+            if done is not None:
+                return done
+        return _Outcome(st.s, False, _least_squares_stationary(st.s, st.held), st.it, st.held)
+
+    def _sqp_iteration(self, st: _Search) -> _Outcome | None:
+        """One SQP step with the posture, l1-merit backtracking; the outcome when it ends the search, else None."""
+        s, held = st.s, st.held
+        e = s.theta - st.ref
+        while True:  # the step's QP over the joints not held; release limits that pull
+            step, nu_new, grad = self._kkt_step(s, e, held, st.nu, st.tangents)
+            release = _wrong_limit(held, grad) if st.limits else -1
+            if release < 0:
+                break
+            held[release] = 0
+        st.nu = nu_new
+        big = float(np.abs(step).max())
+        if big <= self.step_tolerance_rad:  # posture stationary, limits hold: polish and stop
+            polished = s.theta + step
+            if bool(((polished >= st.lower) & (polished <= st.upper)).all()):
+                final = self._evaluate(polished, st.point, st.normal, st.tangents, with_jacobian=False)
+                if self._meets_task(final):  # the last Newton step, checked without its Jacobian
+                    return _Outcome(final, True, False, st.it, held)
+            if self._meets_task(s):
+                return _Outcome(s, True, False, st.it, held)
+        # l1 merit f + rho |r|_1 and its derivative along the step (J x = -r)
+        st.rho = max(st.rho, 1.5 * float(np.abs(st.nu).max()) + 1e-6)
+        accepted, alpha, alpha_max, block = self._backtrack(st, e, step, big)
+        if accepted is None:  # no progress along the SQP step: restore the task first
+            st.mu, st.nu = _MU_START, None
+            return None
+        if block >= 0 and alpha == alpha_max:
+            held[block] = 1 if step[block] > 0 else -1
+            st.nu = None
+        st.s = accepted
+        if accepted.l1 < 0.5 * st.best_l1:
+            st.best_l1, st.slow = accepted.l1, 0
+        else:
+            st.slow += 1
+            if st.slow >= _SLOW_STEPS and accepted.largest > _RESTORED:
+                # the merit trades task for posture: the target may be out of reach; restore
+                st.mu, st.nu, st.slow, st.lm_phi = _MU_START, None, 0, []
+        return None
+
+    def _backtrack(self, st: _Search, e: np.ndarray, step: np.ndarray,
+                   big: float) -> tuple[_Iterate | None, float, float, int]:
+        """Armijo backtracking on the l1 merit along ``step``: (accepted iterate or None, alpha, alpha_max, block)."""
+        s = st.s
+        merit = 0.5 * float(e @ e) + st.rho * s.l1
+        slope = float(e @ step) - st.rho * s.l1
+        alpha_max, block = self._ratio(s.theta, step, big, st.lower, st.upper)
+        alpha = alpha_max
+        for _ in range(_BACKTRACKS):
+            trial = self._evaluate(self._move(s.theta, step, alpha, block if alpha == alpha_max else -1,
+                                              st.lower, st.upper), st.point, st.normal, st.tangents)
+            et = trial.theta - st.ref
+            merit_trial = 0.5 * float(et @ et) + st.rho * trial.l1
+            if merit_trial <= merit + 1e-4 * alpha * slope or (
+                    merit_trial <= merit and trial.largest < NEWTON_REGION):
+                return trial, alpha, alpha_max, block
+            alpha *= 0.5
+            block = -1
+        return None, alpha, alpha_max, block
+
+    def _restoration_iteration(self, st: _Search) -> _Outcome | None:
+        """One Levenberg-Marquardt step on the task alone; the outcome when it ends the search, else None."""
+        s, held = st.s, st.held
+        release = _wrong_limit(held, s.jacobian.T @ s.residual) if st.limits else -1
+        if release >= 0:  # the task's least-squares descent leaves this limit
+            held[release] = 0
+        free = held == 0
+        jf = s.jacobian[:, free]
+        step = np.zeros(len(st.ref))
+        step[free] = -jf.T @ _solve(jf @ jf.T + st.mu * np.eye(5), s.residual)
+        big = float(np.abs(step).max())
+        alpha, block = self._ratio(s.theta, step, big, st.lower, st.upper)
+        trial = self._evaluate(self._move(s.theta, step, alpha, block, st.lower, st.upper), st.point, st.normal,
+                               st.tangents)
+        phi_new = float(trial.residual @ trial.residual)
+        if phi_new < float(s.residual @ s.residual) or alpha == 0.0:
+            if block >= 0:
+                held[block] = 1 if step[block] > 0 else -1
+            st.s = trial
+            st.lm_phi.append(phi_new)
+            if trial.largest < _RESTORED:
+                st.mu, st.best_l1, st.slow = 0.0, trial.l1, 0  # back to SQP steps with the posture
             else:
-                release = _wrong_limit(held, s.jacobian.T @ s.residual) if limits else -1
-                if release >= 0:  # the task's least-squares descent leaves this limit
-                    held[release] = 0
-                free = held == 0
-                jf = s.jacobian[:, free]
-                step = np.zeros(n)
-                step[free] = -jf.T @ _solve(jf @ jf.T + mu * np.eye(5), s.residual)
-                big = float(np.abs(step).max())
-                alpha, block = self._ratio(s.theta, step, big, lower, upper)
-                trial = self._evaluate(self._move(s.theta, step, alpha, block, lower, upper), point, normal, tangents)
-                phi_new = float(trial.residual @ trial.residual)
-                if phi_new < float(s.residual @ s.residual) or alpha == 0.0:
-                    if block >= 0:
-                        held[block] = 1 if step[block] > 0 else -1
-                    s = trial
-                    lm_phi.append(phi_new)
-                    if s.largest < _RESTORED:
-                        mu, best_l1, slow = 0.0, s.l1, 0  # back to SQP steps with the posture
-                    else:
-                        mu = max(mu * 0.1, _MU_MIN)
-                        stalled = len(lm_phi) > _SLOW_STEPS and phi_new > 0.98 * lm_phi[-1 - _SLOW_STEPS]
-                        if stalled or _least_squares_stationary(s, held, 1e-6):
-                            return _Outcome(s, False, True, it, held)
-                else:
-                    mu *= 10.0
-                    if mu > _STALL_MU:
-                        return _Outcome(s, False, True, it, held)
-        return _Outcome(s, False, _least_squares_stationary(s, held), it, held)
+                st.mu = max(st.mu * 0.1, _MU_MIN)
+                stalled = len(st.lm_phi) > _SLOW_STEPS and phi_new > 0.98 * st.lm_phi[-1 - _SLOW_STEPS]
+                if stalled or _least_squares_stationary(trial, held, 1e-6):
+                    return _Outcome(trial, False, True, st.it, held)
+        else:
+            st.mu *= 10.0
+            if st.mu > _STALL_MU:
+                return _Outcome(s, False, True, st.it, held)
+        return None
 
     def _ratio(self, theta: np.ndarray, step: np.ndarray, big: float, lower: np.ndarray,
                upper: np.ndarray) -> tuple[float, int]:
