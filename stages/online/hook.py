@@ -18,7 +18,9 @@ While every update is ``unchanged`` nothing is spliced, so a zero Delta r leaves
 validate stage's.
 
 Every update is recorded (:class:`UpdateRecord`) with its wall times: the method's parts (IK, QP) and the
-reference update (the window build and the splice).
+reference update (the window build and the splice). A method's background job (the balance method's
+re-linearisation, :meth:`~swingopt.stages.online.balance.BalanceModifier.run_background`) runs after the update's
+timing: on the robot it would run beside the loop, not in it.
 """
 
 from __future__ import annotations
@@ -108,6 +110,9 @@ class OnlineHook:
         self._chunk = max(schedule.period_samples, int(round(CHUNK_S / self.dt)))
         self._hit_sample = int(round(plan.hit_time_s / self.dt))
         modifier.prepare([t * plan.time_scale for t in schedule.times_s])
+        self._background = getattr(modifier, "run_background", None)
+        if self._background is not None:
+            modifier.defer_background = True  # type: ignore[attr-defined]
 
     def __call__(self, state: Measured, live: LiveReference) -> None:
         if not state.swing:
@@ -143,6 +148,8 @@ class OnlineHook:
             self._next_chunk = end if last else None
         arm = np.array(self.modifier.ctrl)[:, self.plan.arm_columns]
         self.records.append(UpdateRecord(i, k, t_c, r, res, ref_time, n, arm, time.perf_counter() - t0, time.thread_time() - c0))
+        if self._background is not None:  # a method's background job (balance: re-linearisation) runs after the update's timing
+            self._background()
 
     def _splice(self, first: int, last: int, live: LiveReference) -> int:
         """Put the current plan's samples ``first`` .. ``last`` (clipped to the plan) into the run; returns the first
