@@ -15,8 +15,9 @@ import argparse
 
 import numpy as np
 import torch
+from _common import _median_time, trajectory  # benchmarks/ is on sys.path when run as a script
 
-from swingopt.pipeline.config import RobotConf
+from swingopt.pipeline.config import compose
 from swingopt.robots.contact import (
     foot_wrenches,
     friction_margin,
@@ -29,8 +30,6 @@ from swingopt.robots.dynamics import RigidBodyTree
 from swingopt.robots.loader import build_swing_model
 from swingopt.robots.support import SolePose
 
-from _common import _median_time, trajectory  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
-
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -41,7 +40,7 @@ def main(argv: list[str] | None = None) -> None:
     if args.threads > 0:
         torch.set_num_threads(args.threads)
 
-    sm = build_swing_model(RobotConf())
+    sm = build_swing_model(compose([])[0].robot)
     tree = RigidBodyTree(sm.kinematics, sm.urdf)
     soles = {s: SolePose(s, sm.desc.soles[s].frame, np.array([0.0, y, 0.0]), 0.0) for s, y in (("left", 0.1), ("right", -0.1))}
     frames = {s: p.frame for s, p in soles.items()}
@@ -58,16 +57,17 @@ def main(argv: list[str] | None = None) -> None:
             lm = tree.link_motion(a, b, c)  # one forward pass shared by both
             return joint_torques(tree, a, b, c, foot_wrenches(tree, a, b, c, soles, motion=lm), frames, centers=centers, motion=lm)
 
-        def forward() -> None:
+        # the loop's values bound as defaults: each closure is timed in the iteration that defines it
+        def forward(q=q, qd=qd, qdd=qdd) -> None:
             with torch.no_grad():
                 torques(q, qd, qdd)
 
-        def forward_backward() -> None:
+        def forward_backward(leaves=leaves) -> None:
             for x in leaves:
                 x.grad = None
             torques(*leaves).sum().backward()
 
-        def margins_forward_backward() -> None:
+        def margins_forward_backward(leaves=leaves) -> None:
             for x in leaves:
                 x.grad = None
             lm = tree.link_motion(*leaves)

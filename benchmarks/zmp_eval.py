@@ -15,12 +15,11 @@ import statistics
 import time
 
 import torch
+from _common import _median_time, trajectory  # benchmarks/ is on sys.path when run as a script
 
-from swingopt.pipeline.config import RobotConf
+from swingopt.pipeline.config import compose
 from swingopt.robots.dynamics import RigidBodyTree, zmp
 from swingopt.robots.loader import build_swing_model
-
-from _common import _median_time, trajectory  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -33,7 +32,7 @@ def main(argv: list[str] | None = None) -> None:
     if args.threads > 0:
         torch.set_num_threads(args.threads)
 
-    sm = build_swing_model(RobotConf())
+    sm = build_swing_model(compose([])[0].robot)
     tree = RigidBodyTree(sm.kinematics, sm.urdf)
     q, qd, qdd = trajectory(sm.kinematics.n_dof, args.samples)
     leaves = [x.clone().requires_grad_(True) for x in (q, qd, qdd)]

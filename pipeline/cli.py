@@ -79,7 +79,7 @@ def run(cfg: DictConfig, run_dir: Path, registry: Registry | None = None) -> dic
 
 def _log_to_file_only(line: str) -> None:
     """The error into the job's log file (cli.log), not onto the console: there it is the one stderr line."""
-    record = log.makeRecord(log.name, logging.ERROR, __file__, 0, line, None, None)
+    record = log.makeRecord(log.name, logging.ERROR, __file__, 0, line, (), None)
     for handler in logging.getLogger().handlers + log.handlers:
         if isinstance(handler, logging.FileHandler):
             handler.handle(record)

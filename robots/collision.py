@@ -20,8 +20,9 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from swingopt.robots.geometry import urdf_boxes
+from swingopt.robots.geometry import LinkBox, urdf_boxes
 from swingopt.robots.model import RobotModel
+from swingopt.robots.rotations import skew
 
 DT = torch.float64
 
@@ -38,7 +39,7 @@ class Capsule:
 
 def link_capsules(urdf: str, links: set[str]) -> dict[str, Capsule]:
     """Capsules of ``links`` from their largest collision box."""
-    best: dict[str, tuple[float, object]] = {}
+    best: dict[str, tuple[float, LinkBox]] = {}
     for box in urdf_boxes(urdf):
         if box.link in links:
             vol = float(np.prod(box.size))
@@ -58,6 +59,12 @@ def link_capsules(urdf: str, links: set[str]) -> dict[str, Capsule]:
     return out
 
 
+def _world_ends(capsule: Capsule, pose: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """The capsule's segment ends a, b in world coordinates, each (T, 3) [m], from its link's poses (T, 4, 4)."""
+    rot, origin = pose[:, :3, :3], pose[:, :3, 3]
+    return rot @ torch.as_tensor(capsule.a, dtype=DT) + origin, rot @ torch.as_tensor(capsule.b, dtype=DT) + origin
+
+
 def segment_distance(p1: torch.Tensor, q1: torch.Tensor, p2: torch.Tensor, q2: torch.Tensor, closest: bool = False):
     """Distance (...,) between segments [p1, q1] and [p2, q2] (..., 3).
 
@@ -71,7 +78,8 @@ def segment_distance(p1: torch.Tensor, q1: torch.Tensor, p2: torch.Tensor, q2: t
     b = (d1 * d2).sum(-1)
     eps = 1e-12
     denom = a * e - b * b
-    s = torch.where(denom > eps, ((b * f - c * e) / torch.where(denom > eps, denom, torch.ones_like(denom))).clamp(0, 1), torch.zeros_like(a))
+    safe_denom = torch.where(denom > eps, denom, torch.ones_like(denom))
+    s = torch.where(denom > eps, ((b * f - c * e) / safe_denom).clamp(0, 1), torch.zeros_like(a))
     t = (b * s + f) / e.clamp_min(eps)
     s = torch.where(t < 0, (-c / a.clamp_min(eps)).clamp(0, 1), torch.where(t > 1, ((b - c) / a.clamp_min(eps)).clamp(0, 1), s))
     t = t.clamp(0, 1)
@@ -101,16 +109,11 @@ class PairDistances:
         parameters, so d d / d q = u^T (J_{c_a} - J_{c_b}) with u the unit vector from c_b
         to c_a and J_c = J_v - [c - o]x J_omega the Jacobian of a point fixed in its link.
         """
-        from swingopt.robots.rotations import skew
-
         km = self.model
         links = sorted(self.capsules)
         poses = km.link_poses(q, km.jacobian_frames(links))
         jacs = {l: km.jacobian(q, l, poses=poses) for l in links}
-        ends = {}
-        for l in links:
-            c, t = self.capsules[l], poses[l]
-            ends[l] = tuple(t[:, :3, :3] @ torch.as_tensor(v, dtype=DT) + t[:, :3, 3] for v in (c.a, c.b))
+        ends = {l: _world_ends(self.capsules[l], poses[l]) for l in links}
         dists, grads = [], []
         for a, b in self.pairs:
             d, s, t = segment_distance(*ends[a], *ends[b], closest=True)
@@ -127,11 +130,7 @@ class PairDistances:
         """(T, n_pairs) distances [m] at configurations q (T, n_dof)."""
         links = sorted(self.capsules)
         poses = self.model.link_poses(q, links)
-        ends = {}
-        for l in links:
-            c = self.capsules[l]
-            t = poses[l]
-            ends[l] = tuple(t[:, :3, :3] @ torch.as_tensor(v, dtype=DT) + t[:, :3, 3] for v in (c.a, c.b))
+        ends = {l: _world_ends(self.capsules[l], poses[l]) for l in links}
         out = []
         for a, b in self.pairs:
             d = segment_distance(*ends[a], *ends[b])

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -61,6 +62,15 @@ class LinkMotion:
 
 def _floats(text: str | None, default: str) -> list[float]:
     return [float(x) for x in (text if text is not None else default).split()]
+
+
+def _joint_link(joint: ET.Element, tag: str, source: str | Path) -> str:
+    """The ``link`` attribute of a URDF joint's ``<parent>`` or ``<child>`` (``tag``); RobotModelError when absent."""
+    element = joint.find(tag)
+    link = element.get("link") if element is not None else None
+    if link is None:
+        raise RobotModelError(source, f"joint {joint.get('name')!r} has no <{tag} link=...>", f"a <{tag} link=\"NAME\"/> element")
+    return link
 
 
 def _root_angular(rpy: Tensor, rpy_d: Tensor, rpy_dd: Tensor) -> tuple[Tensor, Tensor]:
@@ -116,7 +126,7 @@ class RigidBodyTree:
             jtype = j.get("type")
             if jtype not in ("revolute", "continuous", "fixed"):
                 raise RobotModelError(model.source, f"joint {j.get('name')!r} has type {jtype!r}", "revolute, continuous or fixed")
-            children.setdefault(j.find("parent").get("link"), []).append(j)
+            children.setdefault(_joint_link(j, "parent", model.source), []).append(j)
 
         names: list[str] = [model.root_link]
         parent: list[int] = [-1]
@@ -130,7 +140,7 @@ class RigidBodyTree:
                 o = j.find("origin")
                 xyz = _floats(o.get("xyz") if o is not None else None, "0 0 0")
                 rpy = _floats(o.get("rpy") if o is not None else None, "0 0 0")
-                names.append(j.find("child").get("link"))
+                names.append(_joint_link(j, "child", model.source))
                 parent.append(k)
                 origin_r.append(rpy_to_matrix(torch.tensor(rpy, dtype=DTYPE)).numpy())
                 origin_t.append(np.array(xyz))
@@ -286,7 +296,8 @@ class RigidBodyTree:
         idx = self._massive_idx
         m = self.mass[idx].unsqueeze(-1)
         c, v, w, rot = lm.com[:, idx], lm.com_vel[:, idx], lm.omega[:, idx], lm.rotation[:, idx]
-        iw = torch.einsum("tlij,tlj->tli", rot, torch.einsum("lij,tlj->tli", self.inertia_local[idx], torch.einsum("tlji,tlj->tli", rot, w)))
+        w_local = torch.einsum("tlji,tlj->tli", rot, w)
+        iw = torch.einsum("tlij,tlj->tli", rot, torch.einsum("lij,tlj->tli", self.inertia_local[idx], w_local))
         return (m * v).sum(1), (torch.linalg.cross(c, m * v, dim=-1) + iw).sum(1)
 
 

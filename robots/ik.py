@@ -32,7 +32,6 @@ from swingopt.pipeline.errors import ConfigError, SolverError
 from swingopt.robots.model import RobotModel
 from swingopt.robots.rotations import rotation_log
 
-
 LIMIT_MARGIN = 1e-8
 """Joint-limit bounds of the QP are shrunk by this much [rad]."""
 
@@ -159,7 +158,8 @@ class _QP:
         except cp.error.SolverError as exc:
             raise SolverError("CLARABEL", str(self.problem.status), f"IK QP failed: {exc}") from None
         if self.problem.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
-            raise SolverError("CLARABEL", str(self.problem.status), "IK QP has no solution: the targets cannot be met within the joint limits and step bound")
+            raise SolverError("CLARABEL", str(self.problem.status),
+                              "IK QP has no solution: the targets cannot be met within the joint limits and step bound")
         return np.asarray(self.dq.value, dtype=float)
 
 
@@ -216,7 +216,7 @@ def solve_ik(
     qp = _QP(len(free_idx), m, np.sqrt(np.asarray(weights, float)[free_idx]), damping)
     history = []
     converged, it = False, 0
-    for it in range(1, max_iterations + 1):
+    for it in range(1, max_iterations + 1):  # noqa: B007 - it is the iteration count returned below
         r, jac, summary = task_residuals(model, q, targets)
         err = float(np.max(np.abs(r))) if len(r) else 0.0
         history.append(err)

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
-from swingopt.robots.config import RobotConf
 from swingopt.robots.assembly import RacketMount, assemble_urdf
+from swingopt.robots.config import RobotConf
 from swingopt.robots.description import RobotDescription, load_description, resolve_robot_dir
 from swingopt.robots.model import RobotModel
 from swingopt.robots.racket import RacketModel, RacketSpec, build_racket

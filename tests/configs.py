@@ -9,7 +9,7 @@ from typing import Any
 from swingopt.pipeline.config import compose
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _composed(overrides: tuple[str, ...]) -> Any:
     return compose(list(overrides))[0]
 

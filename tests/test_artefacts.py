@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import dataclasses
-import re
-
 import hashlib
 import io
 import json
 import os
+import re
 import struct
 import zlib
 from pathlib import Path
@@ -170,59 +169,51 @@ def test_provenance_metadata_values_are_strings_and_round_trip() -> None:
 
 def test_write_unregistered_topic_raises_and_leaves_no_file(tmp_path: Path) -> None:
     p = tmp_path / "a.mcap"
-    with pytest.raises(ValueError, match="not registered"):
-        with ArtefactWriter(p, "keypose") as w:
-            w.add_channel("/x", "X", {"type": "object"})
-            w.write("/y", {}, 0)
+    with pytest.raises(ValueError, match="not registered"), ArtefactWriter(p, "keypose") as w:
+        w.add_channel("/x", "X", {"type": "object"})
+        w.write("/y", {}, 0)
     assert list(tmp_path.iterdir()) == []
 
 
 def test_exception_inside_with_leaves_no_final_and_no_temp_file(tmp_path: Path) -> None:
     p = tmp_path / "a.mcap"
-    with pytest.raises(RuntimeError, match="boom"):
-        with ArtefactWriter(p, "keypose") as w:
-            w.add_channel("/x", "X", {"type": "object"})
-            w.write("/x", {"a": 1}, 0)
-            w.set_provenance(make_prov())
-            assert len(list(tmp_path.iterdir())) == 1  # the temporary file exists meanwhile
-            raise RuntimeError("boom")
+    with pytest.raises(RuntimeError, match="boom"), ArtefactWriter(p, "keypose") as w:
+        w.add_channel("/x", "X", {"type": "object"})
+        w.write("/x", {"a": 1}, 0)
+        w.set_provenance(make_prov())
+        assert len(list(tmp_path.iterdir())) == 1  # the temporary file exists meanwhile
+        raise RuntimeError("boom")
     assert not p.exists()
     assert list(tmp_path.iterdir()) == []
 
 
 def test_failed_rewrite_keeps_previous_file(artefact: Path) -> None:
     before = artefact.read_bytes()
-    with pytest.raises(KeyError):
-        with ArtefactWriter(artefact, "keypose") as w:
-            w.set_provenance(make_prov())
-            raise KeyError("x")
+    with pytest.raises(KeyError), ArtefactWriter(artefact, "keypose") as w:
+        w.set_provenance(make_prov())
+        raise KeyError("x")
     assert artefact.read_bytes() == before
     assert [p.name for p in artefact.parent.iterdir()] == [artefact.name]
 
 
 def test_close_without_provenance_raises_and_writes_nothing(tmp_path: Path) -> None:
     p = tmp_path / "a.mcap"
-    with pytest.raises(ValueError, match="set_provenance"):
-        with ArtefactWriter(p, "keypose") as w:
-            w.add_channel("/x", "X", {"type": "object"})
+    with pytest.raises(ValueError, match="set_provenance"), ArtefactWriter(p, "keypose") as w:
+        w.add_channel("/x", "X", {"type": "object"})
     assert list(tmp_path.iterdir()) == []
 
 
 def test_writer_rejects_bad_usage(tmp_path: Path) -> None:
-    with pytest.raises(ValueError):
-        with ArtefactWriter(tmp_path / "a.mcap", "keypose") as w:
-            w.set_provenance(make_prov("trajectory"))
-    with pytest.raises(ValueError, match="reserved"):
-        with ArtefactWriter(tmp_path / "b.mcap", "keypose") as w:
-            w.add_metadata(PROVENANCE_METADATA, {"stage": "x"})
-    with pytest.raises(ValueError, match="already registered"):
-        with ArtefactWriter(tmp_path / "c.mcap", "keypose") as w:
-            w.add_channel("/x", "X", {})
-            w.add_channel("/x", "X", {})
-    with pytest.raises(ValueError, match="JSON"):
-        with ArtefactWriter(tmp_path / "d.mcap", "keypose") as w:
-            w.add_channel("/x", "X", {})
-            w.write("/x", {"v": float("nan")}, 0)
+    with pytest.raises(ValueError), ArtefactWriter(tmp_path / "a.mcap", "keypose") as w:
+        w.set_provenance(make_prov("trajectory"))
+    with pytest.raises(ValueError, match="reserved"), ArtefactWriter(tmp_path / "b.mcap", "keypose") as w:
+        w.add_metadata(PROVENANCE_METADATA, {"stage": "x"})
+    with pytest.raises(ValueError, match="already registered"), ArtefactWriter(tmp_path / "c.mcap", "keypose") as w:
+        w.add_channel("/x", "X", {})
+        w.add_channel("/x", "X", {})
+    with pytest.raises(ValueError, match="JSON"), ArtefactWriter(tmp_path / "d.mcap", "keypose") as w:
+        w.add_channel("/x", "X", {})
+        w.write("/x", {"v": float("nan")}, 0)
     with pytest.raises(RuntimeError, match="with"):
         ArtefactWriter(tmp_path / "e.mcap", "keypose").add_channel("/x", "X", {})
     assert list(tmp_path.iterdir()) == []

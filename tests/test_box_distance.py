@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
+from configs import conf
 from conftest import swingopt_cmd
 
-from configs import conf
 from swingopt.pipeline.errors import EXIT_CODE
 from swingopt.robots.box_distance import BoxPairDistances
 from swingopt.robots.collision import PairDistances
@@ -19,7 +19,8 @@ DT = torch.float64
 # base is that frame); a 0.2 m cube on ARM at (L, 0, 0) from a z-axis hinge at the base origin.
 _TWO_BOXES = """<robot name="two">
   <link name="BASE">
-    <inertial><origin xyz="0.05 -0.03 0.02" rpy="0.3 -0.2 0.5"/><mass value="2"/><inertia ixx="0.1" iyy="0.2" izz="0.3" ixy="0" ixz="0" iyz="0"/></inertial>
+    <inertial><origin xyz="0.05 -0.03 0.02" rpy="0.3 -0.2 0.5"/><mass value="2"/>
+      <inertia ixx="0.1" iyy="0.2" izz="0.3" ixy="0" ixz="0" iyz="0"/></inertial>
     <collision><geometry><box size="0.2 0.4 0.6"/></geometry></collision>
   </link>
   <link name="ARM">

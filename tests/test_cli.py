@@ -43,7 +43,8 @@ def test_prints_where_the_outputs_are(tmp_path):
 
 
 def test_override_reaches_the_model(tmp_path):
-    proc = swingopt_cmd(f"hydra.run.dir={tmp_path / 'r'}", "robot.racket.length=0.70", "stages=[model]", "report.enabled=false", cwd=tmp_path)
+    proc = swingopt_cmd(f"hydra.run.dir={tmp_path / 'r'}", "robot.racket.length=0.70", "stages=[model]", "report.enabled=false",
+                        cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     summary = read_artefact(tmp_path / "r" / "model.mcap").first("/model/summary")
     assert summary["racket"]["spec"]["length"] == 0.70

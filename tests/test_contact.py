@@ -155,7 +155,8 @@ def test_static_standing_wrench_and_split(swing, tree, soles, swing_motion):
 
     feet = foot_wrenches(tree, q, zero, zero, soles)
     f_sum = feet["left"][0] + feet["right"][0]
-    n_sum = sum(feet[s][1] + torch.linalg.cross(torch.as_tensor(soles[s].position, dtype=DT).expand_as(f), feet[s][0], dim=-1) for s in SIDES)
+    n_sum = sum(feet[s][1] + torch.linalg.cross(torch.as_tensor(soles[s].position, dtype=DT).expand_as(f), feet[s][0], dim=-1)
+                for s in SIDES)
     assert float((f_sum - f).abs().max()) < 1e-9
     assert float((n_sum - n).abs().max()) < 1e-9
     # the static ZMP is the COM; well inside the segment the smooth clamp is the identity (to e^-k s / k)
@@ -215,7 +216,7 @@ def test_sole_torsion_radius(swing):
         (x0, x1), (y0, y1) = spec.x_range, spec.y_range
         for center in (None, (0.0, 0.0), (0.2, -0.1)):  # centre of the rectangle, sole frame origin, outside
             cx, cy = ((x0 + x1) / 2, (y0 + y1) / 2) if center is None else center
-            ref = integrate.dblquad(lambda y, x: math.hypot(x - cx, y - cy), x0, x1, y0, y1, epsabs=1e-13, epsrel=1e-12)[0]
+            ref = integrate.dblquad(lambda y, x, cx=cx, cy=cy: math.hypot(x - cx, y - cy), x0, x1, y0, y1, epsabs=1e-13, epsrel=1e-12)[0]
             ref /= (x1 - x0) * (y1 - y0)
             assert sole_torsion_radius(spec.x_range, spec.y_range, center) == pytest.approx(ref, rel=1e-10)
     assert sole_torsion_radius((-1, 1), (-1, 1)) == pytest.approx((math.sqrt(2) + math.log(1 + math.sqrt(2))) / 3, rel=1e-14)

@@ -6,15 +6,16 @@ import math
 
 import numpy as np
 import pytest
+from configs import conf
 from omegaconf import OmegaConf
 
-from swingopt.stages.keypose.config import KeyposeConf
-from configs import conf
 from swingopt.pipeline.errors import SolverError
 from swingopt.robots.assembly import SWEET_SPOT_FRAME
 from swingopt.robots.ik import FrameTarget, solve_ik
 from swingopt.robots.racket_ik import solve_racket_ik
+from swingopt.stages.keypose.config import KeyposeConf
 from swingopt.stages.keypose.stage import fit_root, sole_residuals, solve_key_poses
+
 
 def _kp_conf(**changes) -> KeyposeConf:
     """The composed keypose group (conf/keypose/table1.yaml) with ``changes`` merged in."""
@@ -31,7 +32,9 @@ def test_golden_known_solution_is_recovered(swing_model):
     """Targets generated from a known configuration; IK from a perturbed start reaches them exactly."""
     km = swing_model.kinematics
     rng = np.random.default_rng(7)
-    q_true = np.r_[0.0, 0.0, 0.9, 0.0, 0.0, 0.2, 0.5 * (km.limits.lower + km.limits.upper) + 0.2 * rng.uniform(-1, 1, km.n_joints) * (km.limits.upper - km.limits.lower) / 2]
+    half_range = (km.limits.upper - km.limits.lower) / 2
+    mid = 0.5 * (km.limits.lower + km.limits.upper)
+    q_true = np.r_[0.0, 0.0, 0.9, 0.0, 0.0, 0.2, mid + 0.2 * rng.uniform(-1, 1, km.n_joints) * half_range]
     poses = km.link_poses(q_true)
     targets = [FrameTarget(f, position=poses[f][0, :3, 3].numpy(), rotation=poses[f][0, :3, :3].numpy())
                for f in ("LLEG_END_COORDS", "RLEG_END_COORDS", SWEET_SPOT_FRAME)]

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from swingopt.pipeline.artefacts import read_provenance, PROVENANCE_METADATA, ArtefactWriter, Provenance
+from swingopt.pipeline.artefacts import PROVENANCE_METADATA, ArtefactWriter, Provenance, read_provenance
 from swingopt.pipeline.errors import EXIT_CODE
 from swingopt.pipeline.foxglove import add_foxglove_channels, box_scene_message, frame_transforms_message
 from swingopt.pipeline.inspect_cli import main

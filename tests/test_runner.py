@@ -138,10 +138,8 @@ def test_a_corrupt_artefact_is_recomputed(tmp_path: Path) -> None:
 
 
 def test_second_lock_on_a_run_dir_is_refused_naming_the_holder(tmp_path: Path) -> None:
-    with RunDirLock(tmp_path):
-        with pytest.raises(ConfigError, match=r"hydra\.run\.dir.*in use by the run of pid \d+"):
-            with RunDirLock(tmp_path):
-                pass
+    with RunDirLock(tmp_path), pytest.raises(ConfigError, match=r"hydra\.run\.dir.*in use by the run of pid \d+"), RunDirLock(tmp_path):
+        pass
     with RunDirLock(tmp_path):  # released
         pass
     assert read_provenance(tmp_path / "none.mcap") is None

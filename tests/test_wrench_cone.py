@@ -72,7 +72,8 @@ def test_bad_friction_is_rejected():
 def test_the_grid_version_rounds_the_lp_bisection_up_to_the_grid():
     rng = np.random.default_rng(11)
     f = np.c_[rng.normal(0, 200, (25, 2)), rng.uniform(600, 1400, 25)]
-    n = np.array([np.cross(np.r_[rng.uniform(-0.2, 0.2), rng.uniform(-0.3, 0.5), 0.0], fi) for fi in f]) + np.c_[np.zeros((25, 2)), rng.normal(0, 60, 25)]
+    n = (np.array([np.cross(np.r_[rng.uniform(-0.2, 0.2), rng.uniform(-0.3, 0.5), 0.0], fi) for fi in f])
+         + np.c_[np.zeros((25, 2)), rng.normal(0, 60, 25)])
     lp = required_friction(f, n, SOLES, SPECS, mu_max=3.0, tol=1e-4)
     grid = friction_needed(f, n, SOLES, SPECS)
     finite = np.isfinite(lp)

@@ -13,9 +13,8 @@ import math
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any
 
-from swingopt.reports.sections import Section
-
 from swingopt.pipeline.artefacts import PROVENANCE_METADATA
+from swingopt.reports.sections import Section
 
 if TYPE_CHECKING:
     from swingopt.pipeline.artefacts import Artefact, Provenance
