@@ -7,12 +7,15 @@ forms for a single rigid body.
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pybullet
 import pytest
 import torch
 from scipy.spatial.transform import Rotation
 
+from swingopt.pipeline.errors import RobotModelError
 from swingopt.robots.dynamics import STANDARD_GRAVITY, RigidBodyTree, center_of_mass, zmp
 from swingopt.robots.model import RobotModel
 
@@ -338,3 +341,13 @@ def test_single_body_spinning_about_vertical():
     assert abs(i_xz * w * w / (2.0 * G)) > 1e-3  # the shift is not negligible
     assert float(p_tilt[0, 0]) == pytest.approx(float(q_tilt[0, 0]) - i_xz * w * w / (2.0 * G), abs=1e-14)
     assert float(p_tilt[0, 1]) == pytest.approx(float(q_tilt[0, 1]), abs=1e-14)
+
+
+@pytest.mark.parametrize("tag", ["parent", "child"])
+def test_a_joint_without_its_parent_or_child_link_is_named(swing, tag):
+    urdf = swing.urdf
+    joint = re.search(r'<joint name="RARM_JOINT2".*?</joint>', urdf, re.S)
+    assert joint is not None
+    cut = re.sub(rf"<{tag} [^>]*/>", "", joint.group(0))
+    with pytest.raises(RobotModelError, match=rf"joint 'RARM_JOINT2' has no <{tag} link=\.\.\.>"):
+        RigidBodyTree(swing.kinematics, urdf.replace(joint.group(0), cut))
