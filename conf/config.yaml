@@ -7,6 +7,8 @@ defaults:
   - offline: paper
   - validate: default
   - online: default
+  - patterns: default
+  - accuracy: default
   - _self_
   - experiment: null
 

@@ -33,7 +33,7 @@ class Registry:
     """Installed stages and hooks.
 
     Attributes:
-        stages: stage classes by name, in data-flow order (every stage after the ones it requires).
+        stages: stage classes by name, in data-flow order (every stage after the ones it requires or runs after).
         hooks: hook classes by name.
     """
 
@@ -42,7 +42,7 @@ class Registry:
 
     @classmethod
     def of(cls, stages: Iterable[type[Stage]], hooks: Iterable[type[Hook]] = ()) -> Registry:
-        """A registry of the given classes (data-flow order: topological, ties by name).
+        """A registry of the given classes (data-flow order: topological over ``requires`` and ``after``, ties by name).
 
         Raises:
             StageError: two stages with one name, a stage requiring an unknown stage, or a cycle.
@@ -65,7 +65,8 @@ class Registry:
             if name in visiting:
                 raise StageError(name, "is part of a dependency cycle")
             visiting.add(name)
-            for dep in sorted(by_name[name].requires):
+            stage = by_name[name]
+            for dep in sorted(set(stage.requires) | {a for a in stage.after if a in by_name}):
                 visit(dep)
             visiting.discard(name)
             order.append(name)

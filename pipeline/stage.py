@@ -53,6 +53,8 @@ class Stage(ABC):
     Class attributes:
         name: stage name; its artefact is ``<name>.mcap``.
         requires: names of the stages whose artefacts it reads.
+        after: names of stages it runs after when both are in one run (order only: they are neither pulled into the
+            run nor read; a name that is not installed is ignored), e.g. ``validate`` after ``patterns``.
         config_group: its config group (``conf/<group>/``; ``conf.<group>`` at run time), or None.
         config_schema: the dataclass of that group (fields carry their checks, no defaults:
             :mod:`swingopt.pipeline.schema`).
@@ -64,6 +66,7 @@ class Stage(ABC):
 
     name: ClassVar[str]
     requires: ClassVar[tuple[str, ...]] = ()
+    after: ClassVar[tuple[str, ...]] = ()
     config_group: ClassVar[str | None] = None
     config_schema: ClassVar[type | None] = None
     config_keys: ClassVar[tuple[str, ...]] = ()

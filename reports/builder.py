@@ -37,6 +37,7 @@ from swingopt.pipeline.errors import ArtefactError
 from swingopt.pipeline.registry import Registry, load_registry
 from swingopt.pipeline.runner import differing_keys
 from swingopt.reports.sections import Renderer, Section
+from swingopt.reports.sections.accuracy import render_accuracy_report
 from swingopt.reports.sections.generic import provenance_html, render_generic
 from swingopt.reports.sections.presets import PRESETS_AFTER, render_presets
 
@@ -170,8 +171,9 @@ def render_sections(artefacts: list[Artefact], included: Sequence[Artefact] = ()
             values of the groups its stage read carries a visible stale note (None: not checked).
 
     Returns:
-        One section per artefact, plus the "Offline presets side by side" section after
-        the last offline section when two or more offline artefacts carry a summary.
+        The accuracy report first (:mod:`swingopt.reports.sections.accuracy`: the whole result on one screen, when the
+        run has any artefact it draws from), then one section per artefact, plus the "Offline presets side by side"
+        section after the last offline section when two or more offline artefacts carry a summary.
     """
     used: set[str] = set()
     extra = {id(a) for a in included}
@@ -193,6 +195,10 @@ def render_sections(artefacts: list[Artefact], included: Sequence[Artefact] = ()
             stage=comparison.stage, title=comparison.title, anchor=_anchor(comparison.stage, used), file="",
             html=comparison.html, provenance="",
         ))
+    headline = render_accuracy_report(artefacts)
+    if headline is not None:  # the accuracy report: first, above the per-stage sections
+        out.insert(0, RenderedSection(stage=headline.stage, title=headline.title, anchor=_anchor(headline.stage, used), file="",
+                                      html=headline.html, provenance=""))
     return out
 
 

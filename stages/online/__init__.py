@@ -37,6 +37,7 @@ class OnlineStage(Stage):
 
     name = "online"
     requires = ("offline",)
+    after = ("validate",)  # the card's order: ... -> validate -> online (order only: validate is not pulled in)
     config_group = "online"
     config_schema = OnlineConf
     config_keys = ("robot", "validate", "online")

@@ -45,6 +45,7 @@ class ValidateStage(Stage):
     report = "swingopt.stages.validate.report:render_validate"
     summary = "the swing in PyBullet with a ZMP stabiliser: verdict"
     requires = ("offline",)
+    after = ("patterns",)  # the card's order: keypose -> offline -> patterns -> validate -> online (docs/architecture.md)
     config_keys = ("robot", "validate")
     channels = CHANNELS
 

@@ -1,0 +1,17 @@
+# The grid of precomputed swings (stages/patterns/, paper Sec. V end, issue 13; docs/artefacts.md "patterns.mcap").
+# Run: swingopt 'stages=[patterns]' offline=paper_cwc
+# Cells on the hitting plane (world XZ through the base swing's sweet spot at t_h) around the base swing's hitting point;
+# each: whole-body IK (feet fixed, sweet spot at the cell's centre, face normal kept), the offline optimisation
+# (offline.*) warm-started from the nearest solved neighbour, validation in PyBullet (validate.*).
+cell_m: [0.05, 0.17]        # [x, z] [m]: the paper's grid (2 x 0.02 m/s x 1.43 s, 2 x 0.06 m/s x 1.43 s)
+shape: [5, 5]               # [n_x, n_z], odd
+cell_from: null             # an online.mcap: cell = 2 x worst-case rate (min of +/-) x t_end per axis from its bisections
+cell_from_method: paper     # whose sweep in cell_from gives the rates
+warm_start: true            # start each cell from its nearest solved neighbour's swing (false: cold, minimum-jerk start)
+warm_solver: snopt          # backend of a warm-started main solve (SQP warm-starts well; the exchange uses offline.refine_solver)
+validate: true              # each solved pattern in PyBullet
+ball: false                 # with the tennis ball coming to the cell's target at t_h
+ik_tolerance: 1.0e-9        # hitting key pose IK [m, rad]
+ik_max_iterations: 100
+n_jobs: 2                   # joblib processes over the cells of a wave (the cells whose neighbour is solved)
+progress: true              # tqdm bar over the patterns (stderr)
