@@ -135,9 +135,12 @@ def test_local_property(case):
     times = times[np.abs(times / spl.spacing - np.round(times / spl.spacing)) > 1e-6]
     b = spl.basis(torch.from_numpy(times))
     for row, t in zip(b, times):
-        nz = torch.nonzero(row).flatten().tolist()
-        assert len(nz) == n + 1
-        assert nz == list(spl.active(float(t)))
+        active = list(spl.active(float(t)))
+        assert len(active) == n + 1 and active == list(range(active[0], active[0] + n + 1))
+        outside = [i for i in range(spl.n_ctrl) if i not in active]
+        assert torch.all(row[outside] == 0.0)  # exactly zero off the active window
+        # Inside it, the monomial form may round a value of ~1e-19 (t within 1e-3 h of a knot) to 0, never below -1e-15.
+        assert torch.all(row[active] > -1e-15) and abs(float(row.sum()) - 1.0) < 1e-12
     assert spl.active(0.0) == range(0, n + 1)
     assert spl.active(DURATION) == range(spl.n_ctrl - n - 1, spl.n_ctrl)
 
