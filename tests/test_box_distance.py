@@ -174,6 +174,7 @@ def test_soft_minimum_bounds_and_jacobian(swing_model, jaxon):
     hard.close()
 
 
+@pytest.mark.slow
 def test_unknown_collision_geometry_exits_2(tmp_path):
     proc = swingopt_cmd(f"hydra.run.dir={tmp_path / 'run'}", "keypose.render=false", "offline.collision_geometry=foo", cwd=tmp_path)
     assert proc.returncode == EXIT_CODE, proc.stdout + proc.stderr

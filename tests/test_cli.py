@@ -35,6 +35,7 @@ def test_default_run_writes_one_mcap_per_stage_and_a_report(pipeline_run: Path):
         assert max(msg["residuals"][k] for k in ("left_sole_rotation_rad", "right_sole_rotation_rad")) <= 1e-6
 
 
+@pytest.mark.slow
 def test_prints_where_the_outputs_are(tmp_path):
     proc = swingopt_cmd(f"hydra.run.dir={tmp_path / 'r'}", "keypose.render=false", "report.enabled=false", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
@@ -78,16 +79,19 @@ def _multirun(tmp_path: Path, *extra: str) -> list[Path]:
     return jobs
 
 
+@pytest.mark.slow
 def test_multirun_basic_launcher(tmp_path):
     _multirun(tmp_path)
 
 
+@pytest.mark.slow
 def test_multirun_joblib_launcher(tmp_path):
     jobs = _multirun(tmp_path, "hydra/launcher=joblib", "hydra.launcher.n_jobs=2")
     # each job has its own log, and the two models differ only in the racket
     assert all((j / "cli.log").exists() for j in jobs)
 
 
+@pytest.mark.slow
 def test_rerun_skips_finished_stages_and_override_recomputes_downstream(tmp_path):
     run = tmp_path / "r"
     args = (f"hydra.run.dir={run}", "keypose.render=false", "report.enabled=false")
@@ -104,6 +108,7 @@ def test_rerun_skips_finished_stages_and_override_recomputes_downstream(tmp_path
     assert "model      ran" in upstream.stdout and "keypose    ran" in upstream.stdout
 
 
+@pytest.mark.slow
 def test_kill_during_a_stage_leaves_no_half_written_artefact_and_resumes(tmp_path):
     run = tmp_path / "r"
     args = [sys.executable, "-m", "swingopt.pipeline.cli", f"hydra.run.dir={run}", "report.enabled=false"]

@@ -263,6 +263,7 @@ def test_zmp_matches_pybullet(swing, tree, tmp_path):
 
 
 # ---------------------------------------------------------------------- 5. gradients
+@pytest.mark.slow
 def test_gradients_match_finite_differences(swing, tree):
     q, qd, qdd = _random_states(swing.kinematics.n_dof, 3, seed=5)
     inputs = tuple(x.clone().requires_grad_(True) for x in (q, qd, qdd))

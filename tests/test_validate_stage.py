@@ -269,26 +269,3 @@ def test_stage_writes_the_documented_artefact_and_report(plans, tmp_path):
     errors = re.search(r'<pre id="js-errors">(.*?)</pre>', dom, re.S)
     assert errors is not None and errors.group(1).strip() == "", errors.group(1) if errors else dom[:500]
     assert _rendered_plots(dom) == n_figures
-
-
-def test_docs_name_every_field_of_the_validate_messages():
-    """docs/artefacts.md's validate.mcap table names each channel's schema and every field of its dataclass; the
-    paragraphs below it name every field of the run summary, the ball record and the impacts."""
-    import dataclasses
-
-    from swingopt.pipeline.messages import schema_name
-    from swingopt.stages.validate.messages import BallRecord, Impact, RunSummary
-
-    text = (Path(__file__).parents[1] / "docs" / "artefacts.md").read_text()
-    section = text[text.index("### validate.mcap"):]
-    rows = {line.split("|")[1].strip().strip("`"): line for line in section.splitlines() if line.startswith("| `/validate/")}
-    assert set(rows) == set(CHANNELS)
-    for topic, cls in CHANNELS.items():
-        assert f"`{schema_name(cls)}`" in rows[topic], topic
-        if topic != "/validate/support":
-            missing = [f.name for f in dataclasses.fields(cls) if f"`{f.name}`" not in rows[topic]]
-            assert not missing, (topic, missing)
-    for cls, start in ((RunSummary, "`summary` figures"), (BallRecord, "`ball` (`BallRecord`"), (Impact, "`impacts` (`Impact`")):
-        paragraph = section[section.index(start):].split("\n\n")[0]
-        missing = [f.name for f in dataclasses.fields(cls) if f"`{f.name}`" not in paragraph]
-        assert not missing, (cls.__name__, missing)

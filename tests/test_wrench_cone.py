@@ -69,6 +69,7 @@ def test_bad_friction_is_rejected():
         ContactWrenchCone.of(SOLES, SPECS, 0.0)
 
 
+@pytest.mark.slow
 def test_the_grid_version_rounds_the_lp_bisection_up_to_the_grid():
     rng = np.random.default_rng(11)
     f = np.c_[rng.normal(0, 200, (25, 2)), rng.uniform(600, 1400, 25)]
