@@ -2,11 +2,16 @@
 
 from __future__ import annotations
 
+import argparse
 import statistics
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import torch
+
+from swingopt.pipeline.config import compose
+from swingopt.robots.dynamics import RigidBodyTree
+from swingopt.robots.loader import SwingModel, build_swing_model
 
 
 def _median_time(fn: Callable[[], object], repeats: int) -> float:
@@ -31,3 +36,19 @@ def trajectory(n_dof: int, samples: int, seed: int = 0) -> tuple[torch.Tensor, t
     phi = 6.28 * torch.rand(n_dof, generator=g, dtype=torch.float64)
     arg = w * t + phi
     return q0 + amp * torch.sin(arg), amp * w * torch.cos(arg), -amp * w**2 * torch.sin(arg)
+
+
+def parse_timing_args(parser: argparse.ArgumentParser, argv: Sequence[str] | None) -> argparse.Namespace:
+    """Add ``--repeats`` and ``--threads`` to ``parser``, parse ``argv`` and apply ``--threads`` (0: torch's default)."""
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--threads", type=int, default=0, help="torch intra-op threads (0: torch default)")
+    args = parser.parse_args(argv)
+    if args.threads > 0:
+        torch.set_num_threads(args.threads)
+    return args
+
+
+def default_robot() -> tuple[SwingModel, RigidBodyTree]:
+    """The default robot (the composed config's ``robot``) and its rigid-body tree."""
+    sm = build_swing_model(compose([])[0].robot)
+    return sm, RigidBodyTree(sm.kinematics, sm.urdf)

@@ -15,9 +15,8 @@ import argparse
 
 import numpy as np
 import torch
-from _common import _median_time, trajectory  # benchmarks/ is on sys.path when run as a script
+from _common import _median_time, default_robot, parse_timing_args, trajectory  # benchmarks/ is on sys.path when run as a script
 
-from swingopt.pipeline.config import compose
 from swingopt.robots.contact import (
     foot_wrenches,
     friction_margin,
@@ -26,22 +25,14 @@ from swingopt.robots.contact import (
     torque_margin,
     yaw_margin,
 )
-from swingopt.robots.dynamics import RigidBodyTree
-from swingopt.robots.loader import build_swing_model
 from swingopt.robots.support import SolePose
 
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--samples", type=int, nargs="+", default=[53, 1300])
-    parser.add_argument("--repeats", type=int, default=5)
-    parser.add_argument("--threads", type=int, default=0, help="torch intra-op threads (0: torch default)")
-    args = parser.parse_args(argv)
-    if args.threads > 0:
-        torch.set_num_threads(args.threads)
-
-    sm = build_swing_model(compose([])[0].robot)
-    tree = RigidBodyTree(sm.kinematics, sm.urdf)
+    args = parse_timing_args(parser, argv)
+    sm, tree = default_robot()
     soles = {s: SolePose(s, sm.desc.soles[s].frame, np.array([0.0, y, 0.0]), 0.0) for s, y in (("left", 0.1), ("right", -0.1))}
     frames = {s: p.frame for s, p in soles.items()}
     centers = {s: p.position for s, p in soles.items()}

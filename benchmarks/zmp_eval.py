@@ -15,25 +15,17 @@ import statistics
 import time
 
 import torch
-from _common import _median_time, trajectory  # benchmarks/ is on sys.path when run as a script
+from _common import _median_time, default_robot, parse_timing_args, trajectory  # benchmarks/ is on sys.path when run as a script
 
-from swingopt.pipeline.config import compose
-from swingopt.robots.dynamics import RigidBodyTree, zmp
-from swingopt.robots.loader import build_swing_model
+from swingopt.robots.dynamics import zmp
 
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--samples", type=int, default=1300)
-    parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--loop-samples", type=int, default=130, help="samples timed in the per-sample fwd+bwd loop")
-    parser.add_argument("--threads", type=int, default=0, help="torch intra-op threads (0: torch default)")
-    args = parser.parse_args(argv)
-    if args.threads > 0:
-        torch.set_num_threads(args.threads)
-
-    sm = build_swing_model(compose([])[0].robot)
-    tree = RigidBodyTree(sm.kinematics, sm.urdf)
+    args = parse_timing_args(parser, argv)
+    sm, tree = default_robot()
     q, qd, qdd = trajectory(sm.kinematics.n_dof, args.samples)
     leaves = [x.clone().requires_grad_(True) for x in (q, qd, qdd)]
 
