@@ -27,6 +27,16 @@ def _fmt_allowed(allowed: Any, limit: int = 40) -> str:
     return str(allowed)
 
 
+def _allowed(allowed: Any) -> str:
+    """``"; allowed: ..."`` when ``allowed`` is given, else ``""``."""
+    return f"; allowed: {_fmt_allowed(allowed)}" if allowed else ""
+
+
+def _detail(detail: str, form: str = " ({})") -> str:
+    """``detail`` in ``form`` when given, else ``""``."""
+    return form.format(detail) if detail else ""
+
+
 class SwingoptError(Exception):
     """Root of all errors that swingopt raises on purpose."""
 
@@ -42,10 +52,7 @@ class ConfigError(SwingoptError):
 
     def __init__(self, key: str, value: Any, allowed: Any, detail: str = "") -> None:
         self.key, self.value, self.allowed, self.detail = key, value, allowed, detail
-        msg = f"config key '{key}' has invalid value {value!r}; allowed: {_fmt_allowed(allowed)}"
-        if detail:
-            msg += f" ({detail})"
-        super().__init__(msg)
+        super().__init__(f"config key '{key}' has invalid value {value!r}; allowed: {_fmt_allowed(allowed)}{_detail(detail)}")
 
 
 class UnknownKeyError(ConfigError):
@@ -74,10 +81,8 @@ class KeyPoseError(SwingoptError):
 
     def __init__(self, key: str, joint: str, value: Any, allowed: Any, detail: str = "") -> None:
         self.key, self.joint, self.value, self.allowed, self.detail = key, joint, value, allowed, detail
-        msg = f"key pose '{key}': joint {joint!r} value {value!r} is not valid; allowed: {_fmt_allowed(allowed)}"
-        if detail:
-            msg += f" ({detail})"
-        super().__init__(msg)
+        super().__init__(f"key pose '{key}': joint {joint!r} value {value!r} is not valid; allowed: {_fmt_allowed(allowed)}"
+                         + _detail(detail))
 
 
 class RobotModelError(SwingoptError):
@@ -91,10 +96,7 @@ class RobotModelError(SwingoptError):
 
     def __init__(self, path: str | Path, problem: str, allowed: Any = "") -> None:
         self.path, self.problem, self.allowed = Path(path), problem, allowed
-        msg = f"robot file '{path}': {problem}"
-        if allowed:
-            msg += f"; allowed: {_fmt_allowed(allowed)}"
-        super().__init__(msg)
+        super().__init__(f"robot file '{path}': {problem}{_allowed(allowed)}")
 
 
 class ArtefactError(SwingoptError):
@@ -121,10 +123,7 @@ class StageError(SwingoptError):
 
     def __init__(self, stage: str, problem: str, allowed: Any = "") -> None:
         self.stage, self.problem, self.allowed = stage, problem, allowed
-        msg = f"stage '{stage}': {problem}"
-        if allowed:
-            msg += f"; allowed: {_fmt_allowed(allowed)}"
-        super().__init__(msg)
+        super().__init__(f"stage '{stage}': {problem}{_allowed(allowed)}")
 
 
 class SolverError(SwingoptError):
@@ -138,10 +137,7 @@ class SolverError(SwingoptError):
 
     def __init__(self, solver: str, status: str, detail: str = "") -> None:
         self.solver, self.status, self.detail = solver, status, detail
-        msg = f"solver {solver} ended with status '{status}'"
-        if detail:
-            msg += f": {detail}"
-        super().__init__(msg)
+        super().__init__(f"solver {solver} ended with status '{status}'{_detail(detail, ': {}')}")
 
 
 def check_names(key: str, given: Sequence[str], valid: Sequence[str]) -> None:
@@ -164,7 +160,5 @@ class InfeasibleError(SwingoptError):
 
     def __init__(self, family: str, key: str, value: Any, allowed: Any, detail: str = "") -> None:
         self.family, self.key, self.value, self.allowed, self.detail = family, key, value, allowed, detail
-        msg = f"constraint family '{family}' cannot be met: config key '{key}' = {value!r}; allowed: {_fmt_allowed(allowed)}"
-        if detail:
-            msg += f" ({detail})"
-        super().__init__(msg)
+        super().__init__(f"constraint family '{family}' cannot be met: config key '{key}' = {value!r}; "
+                         f"allowed: {_fmt_allowed(allowed)}{_detail(detail)}")
