@@ -16,10 +16,14 @@ collision_margin_m: 0.03
 soles: true               # Eq. 11 (false: the feet constraint removed)
 zmp: true
 collision: true
+hull: control_points      # Eq. 12's points: control_points (the paper) | bernstein (every piece's Bernstein coefficients: tighter, still for all t)
+hull_subdivisions: 1       # bernstein: pieces per knot interval
 velocity_limit_fraction: 1.0   # Eq. 12 at fraction x the velocity limits (1: the paper's; 0.95 leaves 5 % for model error and delay)
 extra_collision_pairs: []   # Eq. 13 pairs beyond robot.yaml collision_pairs, e.g. [[RACKET, LARM_LINK6]]
 collision_geometry: boxes     # Eq. 13 on the URDF boxes PyBullet collides | capsules (inside each link's main box): docs/offline.md
 collision_softness_m: 0.005   # smooth minimum over a link pair's box pairs (robots/box_distance.py); 0: the exact, kinked minimum
+collision_screen_m: null      # rows farther than this beyond epsilon_c at a solve's start sit that solve out (the exchange finds them again)
+zmp_screen_m: null            # the same for the ZMP's edge rows
 # beyond the paper (conf/offline/extended.yaml switches them on)
 torque_limit_fraction: null
 torque_screen: 0.25       # torque rows start with the joints above 25 % of their limit; the exchange adds the others
@@ -39,3 +43,9 @@ max_sole_drift_m: 5.0e-4
 max_sole_drift_rad: 1.0e-3
 sample_rate_hz: 500.0
 render: true
+starts: 1                 # multi-start: solves from perturbed starts (t_h and joint coefficients); the best verified swing is written
+start_sigma: 0.05         # joint coefficient noise of starts 1.., fraction of each joint's range
+start_hit_time_spread_s: 0.15   # t_h of starts 1.. within +- this of hit_time_init_s (or of start_from's t_h)
+start_seed: 0
+start_jobs: 1             # starts solved in parallel (joblib processes; the machine has 2 cores)
+start_from: null          # an offline.mcap whose swing is the first start (a neighbour of a solved swing); null: minimum jerk

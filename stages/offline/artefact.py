@@ -120,6 +120,15 @@ def summary(figs: SwingFigures, off) -> msg.OfflineSummary:
     )
 
 
+def single_start(problem: SwingProblem, solution: Solution, margins: list[msg.FamilyMargin], off) -> msg.StartsLog:
+    """The ``/offline/starts`` message of one solve (no multi-start)."""
+    x, wall = solution.x, sum(r.wall_time_s for r in solution.results)
+    run = msg.StartRun(0, off.hit_time_init_s, problem.objective_value(x),
+                       problem.speed_at_hit(x), float(problem.unpack(x)[1]), wall, all(m.ok for m in margins if m.hard),
+                       f"{solution.last.solver}: {solution.last.status}")
+    return msg.StartsLog(0, off.start_sigma, off.start_hit_time_spread_s, off.start_seed, 1, off.start_from, wall, [run])
+
+
 def spline_message(problem: SwingProblem, x: np.ndarray) -> msg.BSplineMessage:
     """The ``/offline/spline`` message."""
     km, sp = problem.km, problem.spline
@@ -139,8 +148,8 @@ def write_samples(out: ArtefactWriter, figs: SwingFigures) -> None:
 
 
 def write_offline(out: ArtefactWriter, off, problem: SwingProblem, solution: Solution, margins: list[msg.FamilyMargin], figs: SwingFigures,
-                  support: SupportPolygon, urdf: str) -> None:
-    """Every channel and attachment of ``offline.mcap``."""
+                  support: SupportPolygon, urdf: str, starts: msg.StartsLog | None = None) -> None:
+    """Every channel and attachment of ``offline.mcap`` (``starts``: the multi-start spread; None: one start, its solve's)."""
     for topic, cls in msg.CHANNELS.items():
         out.add_channel(topic, cls)
     add_foxglove_channels(out)
@@ -150,6 +159,7 @@ def write_offline(out: ArtefactWriter, off, problem: SwingProblem, solution: Sol
     out.write(msg.SOLVER_TOPIC, solver_log(problem, solution, off), 0)
     out.write(msg.SUMMARY_TOPIC, summary(figs, off), 0)
     out.write(msg.SUPPORT_TOPIC, support, 0)
+    out.write(msg.STARTS_TOPIC, starts if starts is not None else single_start(problem, solution, margins, off), 0)
     out.write("/robot/scene", scene_message(urdf, 0), 0)
     d, km = figs.dense, problem.km
     for i in range(0, len(d.t), max(1, int(round(off.sample_rate_hz / 50)))):

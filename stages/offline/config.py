@@ -7,6 +7,7 @@ and hold only the keys they change.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 from swingopt.pipeline.errors import ConfigError
 from swingopt.pipeline.schema import choice, flag, free, integer, number, numbers, text
@@ -33,9 +34,19 @@ class OfflineConf:
     soles: bool = flag("Eq. 11 (off: a plan with the feet constraint removed)")
     zmp: bool = flag("Eq. 14")
     collision: bool = flag("Eq. 13")
+    hull: str = choice("control_points", "bernstein",
+                       doc="Eq. 12's points: the control / difference points (the paper) or the Bernstein coefficients of every piece "
+                           "(tighter, still for all t)")
+    hull_subdivisions: int = integer(ge=1, le=8, doc="bernstein hull: pieces per knot interval (more: tighter)")
     velocity_limit_fraction: float = number(gt=0.0, le=1.0, doc="Eq. 12 with |theta_dot| <= fraction x limit (1: the paper; < 1: a margin)")
     extra_collision_pairs: list[list[str]] = free(doc="Eq. 13 pairs beyond robot.yaml collision_pairs, e.g. [[RACKET, LARM_LINK6]]")
     collision_softness_m: float = number(ge=0.0, le=0.1, doc="s of the soft minimum over a link pair's box pairs [m] (0: exact min)")
+    collision_screen_m: float | None = number(gt=0.0, le=1.0, nullable=True,
+                                              doc="collision rows with more clearance than this beyond epsilon_c at a solve's start sit "
+                                                  "that solve out; the exchange finds them again at 1 kHz [m] (null: every row)")
+    zmp_screen_m: float | None = number(gt=0.0, le=1.0, nullable=True,
+                                        doc="ZMP edge rows farther than this beyond epsilon_b at a solve's start sit that solve out [m] "
+                                            "(null: every row)")
     collision_geometry: str = choice("boxes", "capsules", doc="Eq. 13 distance: the URDF boxes PyBullet collides, or capsules")
     torque_limit_fraction: float | None = number(gt=0.0, le=1.0, nullable=True, doc="beyond the paper: |tau_j| <= fraction x peak torque")
     torque_screen: float | None = number(ge=0.0, le=1.0, nullable=True, doc="torque rows start for joints above this fraction of the limit")
@@ -56,6 +67,13 @@ class OfflineConf:
     max_sole_drift_rad: float = number(gt=0.0, le=1.0, doc="verification: allowed sole rotation drift [rad]")
     sample_rate_hz: float = number(gt=0.0, le=1e4, doc="dense samples written to offline.mcap [Hz]")
     render: bool = flag("TinyRenderer snapshot strip of the swing")
+    starts: int = integer(ge=1, le=256, doc="multi-start: solves from perturbed starts; the best verified swing is written")
+    start_sigma: float = number(ge=0.0, le=0.5, doc="multi-start: joint coefficient noise of starts 1.., fraction of each joint's range")
+    start_hit_time_spread_s: float = number(ge=0.0, le=1.0, doc="multi-start: t_h of starts 1.. uniform within +- this of the first's [s]")
+    start_seed: int = integer(ge=0, doc="multi-start: seed of the perturbations")
+    start_jobs: int = integer(ge=1, le=64, doc="multi-start: starts solved in parallel (joblib processes)")
+    start_from: str | None = text(nullable=True, doc="an offline.mcap whose swing is the first start (a warm-started neighbour); "
+                                                     "null: the minimum-jerk start")
 
     def check(self, prefix: str) -> None:
         """Relations between fields, each blamed on the key that breaks it."""
@@ -76,6 +94,8 @@ class OfflineConf:
         if not self.collision_softness_m < self.collision_margin_m:
             raise ConfigError(f"{prefix}collision_softness_m", self.collision_softness_m,
                               f"0 <= s < {prefix}collision_margin_m ({self.collision_margin_m})")
+        if self.start_from is not None and not Path(self.start_from).is_file():
+            raise ConfigError(f"{prefix}start_from", self.start_from, "an existing offline.mcap, or null")
         for key in ("solver", "refine_solver"):
             if getattr(self, key) not in backend_names():
                 raise ConfigError(f"{prefix}{key}", getattr(self, key), backend_names())

@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from swingopt.pipeline import interrupt
 from swingopt.pipeline.errors import SolverError, SwingoptError
 from swingopt.stages.offline.backends.common import Backend, SolveOptions, SolveResult
 from swingopt.stages.offline.families.sole import Sole
@@ -68,6 +69,7 @@ def run_backend(backend: Backend, problem: SwingProblem, options: SolveOptions, 
         raise
     except Exception as e:  # a solver library's own error: one line naming the backend, not a traceback
         raise SolverError(backend.name, f"raised {type(e).__name__}", f"{what}: {e}") from e
+    interrupt.check()  # IPOPT (CasADi) swallows Ctrl-C and returns with a status: end the run here, not after every round
     solution.results.append(res)
     if not res.success:
         line = f"{what}: {res.solver} ended with status '{res.status}' (no success); continuing from its point"
@@ -118,9 +120,11 @@ def exchange_round(problem: SwingProblem, off, log: logging.Logger, backend: Bac
     return True
 
 
-def solve_with_exchange(problem: SwingProblem, off, log: logging.Logger, main: Backend, refine: Backend) -> Solution:
-    """Warm start, the band schedule with ``main``, then at most ``offline.refinements`` exchange rounds with ``refine``."""
-    solution = Solution(problem.start(off.hit_time_init_s, log))
+def solve_with_exchange(problem: SwingProblem, off, log: logging.Logger, main: Backend, refine: Backend,
+                        x0: np.ndarray | None = None) -> Solution:
+    """Warm start (``x0``, or the minimum-jerk spline; then each family's start), the band schedule with ``main``, then
+    at most ``offline.refinements`` exchange rounds with ``refine``."""
+    solution = Solution(problem.start(off.hit_time_init_s, log, x0))
     solve_bands(problem, off, log, main, solution)
     for r in range(1, off.refinements + 1):
         if not exchange_round(problem, off, log, refine, solution, r):

@@ -17,6 +17,7 @@ MARGINS_TOPIC = "/offline/margins"
 SOLVER_TOPIC = "/offline/solver"
 SUMMARY_TOPIC = "/offline/summary"
 SUPPORT_TOPIC = "/offline/support"
+STARTS_TOPIC = "/offline/starts"
 
 
 @message("swingopt.BSpline")
@@ -110,6 +111,35 @@ class SolverLog:
     warnings: list[str] = field(metadata=doc("solves that did not report success (the swing passed the dense check)"))
 
 
+@dataclass
+class StartRun:
+    """One start of the multi-start (``offline.starts``): where it began and the swing it reached."""
+
+    index: int = field(metadata=doc("0: the stage's own start (minimum jerk, or offline.start_from's swing)"))
+    hit_time_start_s: float = field(metadata=doc("t_h of the start [s]"))
+    objective: float = field(metadata=doc("Eq. 9 at the optimum"))
+    speed_at_hit_m_s: float
+    hit_time_s: float
+    wall_time_s: float = field(metadata=doc("its solves (main and exchange) [s]"))
+    verified: bool = field(metadata=doc("every hard family passed the dense check"))
+    status: str = field(metadata=doc("the last solve's backend and status"))
+
+
+@message("swingopt.OfflineStarts")
+@dataclass
+class StartsLog:
+    """The multi-start spread: every start's optimum and which one was written."""
+
+    kept: int = field(metadata=doc("index of the start whose swing is written"))
+    sigma: float = field(metadata=doc("offline.start_sigma"))
+    hit_time_spread_s: float = field(metadata=doc("offline.start_hit_time_spread_s [s]"))
+    seed: int
+    jobs: int = field(metadata=doc("offline.start_jobs (parallel processes)"))
+    from_swing: str | None = field(metadata=doc("offline.start_from (null: minimum-jerk start)"))
+    wall_time_s: float = field(metadata=doc("all starts, as the stage waited for them [s]"))
+    runs: list[StartRun]
+
+
 @message("swingopt.OfflineSummary")
 @dataclass
 class OfflineSummary:
@@ -129,4 +159,5 @@ class OfflineSummary:
 
 
 CHANNELS: dict[str, Any] = {SPLINE_TOPIC: BSplineMessage, SAMPLES_TOPIC: SwingSample, MARGINS_TOPIC: ConstraintMargins,
-                            SOLVER_TOPIC: SolverLog, SUMMARY_TOPIC: OfflineSummary, SUPPORT_TOPIC: SupportPolygon}
+                            SOLVER_TOPIC: SolverLog, SUMMARY_TOPIC: OfflineSummary, SUPPORT_TOPIC: SupportPolygon,
+                            STARTS_TOPIC: StartsLog}

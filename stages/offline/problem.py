@@ -270,9 +270,10 @@ class SwingProblem:
             z[:, k] = torch.linalg.solve(kkt, rhs)[:-1]
         return np.r_[z.reshape(-1).numpy(), t_h]
 
-    def start(self, t_h: float, log: logging.Logger) -> np.ndarray:
-        """The warm start: :meth:`warm_start`, then each family's :meth:`Family.start` (sole restoration, torque rows)."""
-        x = self.warm_start(t_h)
+    def start(self, t_h: float, log: logging.Logger, x0: np.ndarray | None = None) -> np.ndarray:
+        """The warm start: ``x0`` or :meth:`warm_start` at ``t_h``, then each family's :meth:`Family.start` (sole
+        restoration, torque rows)."""
+        x = self.warm_start(t_h) if x0 is None else np.array(x0, float)
         for fam in self.families:
             x = fam.start(x, log)
         return x

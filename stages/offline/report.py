@@ -11,6 +11,7 @@ own section):
 * the racket normal speed with t_h and the peak (Fig. 6);
 * the ZMP path and the COM ground projection inside the support polygon;
 * the worst margin of every constraint family (violated rows in red);
+* the multi-start spread (``/offline/starts``: best / median / worst of the verified starts, one row per start);
 * the solver's convergence (speed and worst violation per iteration).
 
 Every part is drawn from its own channel; a missing channel gives a note and a
@@ -42,12 +43,14 @@ from swingopt.stages.offline.messages import (
     SAMPLES_TOPIC,
     SOLVER_TOPIC,
     SPLINE_TOPIC,
+    STARTS_TOPIC,
     SUMMARY_TOPIC,
     SUPPORT_TOPIC,
     BSplineMessage,
     ConstraintMargins,
     OfflineSummary,
     SolverLog,
+    StartsLog,
     SwingSample,
 )
 
@@ -185,6 +188,24 @@ def solve_table_html(summary: OfflineSummary | None, solver: SolverLog | None) -
     # cells are already escaped: pass them as (html, class) tuples
     cells = [[r[0], r[1] if isinstance(r[1], tuple) else (r[1], "name")] for r in rows]
     return html_table(["quantity", "value"], cells, cls="data solve")
+
+
+def starts_html(starts: StartsLog) -> str:
+    """The multi-start spread: best / median / worst objective and speed over the verified starts, one row per start."""
+    ok = sorted((r for r in starts.runs if r.verified), key=lambda r: r.objective)
+    head = (f"<p>{len(starts.runs)} start(s) (t_h within &plusmn;{starts.hit_time_spread_s:g} s, joint coefficients "
+            f"&sigma; = {starts.sigma:g} of their range, seed {starts.seed}, {starts.jobs} process(es)"
+            f"{', first from ' + esc(starts.from_swing) if starts.from_swing else ''}), {len(ok)} verified, "
+            f"{starts.wall_time_s:.1f} s; start {starts.kept} written.")
+    if ok:
+        med = ok[(len(ok) - 1) // 2]
+        head += " " + "; ".join(f"{tag} {r.objective:+.4f} ({r.speed_at_hit_m_s:.3f} m/s at t_h {r.hit_time_s:.3f} s)"
+                                for tag, r in (("best", ok[0]), ("median", med), ("worst", ok[-1])))
+    rows = [[r.index, _num(r.hit_time_start_s, ".3f", "s"), f"{r.objective:+.4f}", _num(r.speed_at_hit_m_s, ".3f", "m/s"),
+             _num(r.hit_time_s, ".3f", "s"), _num(r.wall_time_s, ".1f", "s"), "yes" if r.verified else "NO",
+             ("written" if r.index == starts.kept else "", "name")] for r in starts.runs]
+    return head + "</p>" + html_table(["start", "t_h start", "objective", "speed at t_h", "t_h", "time", "verified", ""], rows,
+                                      cls="data starts")
 
 
 def settings_html(summary: OfflineSummary) -> str:
@@ -381,6 +402,10 @@ def render_offline(art: Artefact) -> Section:
     title = f"Offline swing optimisation ({s.preset} preset)" if s is not None and s.preset else "Offline swing optimisation"
     hit_time = s.hit_time_s if s is not None else spline.value.hit_time_s if spline.value is not None else None
     parts = [STYLE, '<div class="offline">', *_head_parts(summary, spline, solver), *_plot_parts(art, s, spline, support, hit_time)]
+    starts = read_channel(art, STARTS_TOPIC, StartsLog)
+    if starts.value is not None:  # artefacts from before the multi-start have no such channel
+        parts.append("<h3>Starts</h3>")
+        parts.append(_guarded(STARTS_TOPIC, lambda: starts_html(starts.value)))
     parts.append("<h3>Constraint margins</h3>")
     parts.append(_guarded(MARGINS_TOPIC, lambda: margins_table_html(margins.value)) if margins.value is not None else margins.note)
     parts.append("<h3>Solver convergence</h3>")

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from swingopt.pipeline.artefacts import ArtefactWriter
+from swingopt.pipeline.artefacts import ArtefactWriter, read_artefact
 from swingopt.pipeline.errors import SolverError
 from swingopt.pipeline.stage import StageContext
 from swingopt.robots.loader import SwingModel, build_swing_model
@@ -33,11 +33,13 @@ from swingopt.stages.offline.backends import get_backend
 from swingopt.stages.offline.config import OfflineConf
 from swingopt.stages.offline.exchange import Solution, solve_with_exchange
 from swingopt.stages.offline.families.collision import collision_pairs
-from swingopt.stages.offline.messages import FamilyMargin
+from swingopt.stages.offline.messages import SPLINE_TOPIC, BSplineMessage, FamilyMargin
 from swingopt.stages.offline.problem import ProblemSettings, SwingProblem, build_problem
+from swingopt.stages.offline.starts import solve_offline
 from swingopt.stages.offline.verify import margin_table, verify
 
-__all__ = ["OfflineStage", "accept", "check_feasible", "load_inputs", "preflight", "run", "solve", "verify_swing"]
+__all__ = ["OfflineStage", "accept", "check_feasible", "load_inputs", "preflight", "run", "solve", "solve_offline", "start_swing",
+           "verify_swing"]
 
 
 @dataclass(frozen=True)
@@ -114,6 +116,13 @@ def accept(solution: Solution, margins: list[FamilyMargin], rate_hz: float, log:
                     "in /offline/solver", len(solution.warnings), len(solution.results), rate_hz)
 
 
+def start_swing(off: OfflineConf) -> BSplineMessage | None:
+    """The swing of ``offline.start_from`` (an offline.mcap's ``/offline/spline``), or None."""
+    if off.start_from is None:
+        return None
+    return read_artefact(off.start_from, "offline").read_first(SPLINE_TOPIC, BSplineMessage)
+
+
 def preflight(conf) -> None:
     """Checks of the config before any stage runs: the problem settings, the extra collision pairs' links."""
     ProblemSettings.of(conf.offline)
@@ -128,11 +137,12 @@ def run(ctx: StageContext, out: ArtefactWriter) -> None:
     problem = build_problem(inputs.model, inputs.key_poses, inputs.soles, off)
     ctx.log.info("offline: %d variables, grid %d samples at %.0f Hz", problem.n_x, len(problem.grid), off.grid_rate_hz)
     check_feasible(problem)
-    solution = solve(problem, off, ctx.log)
-    margins = verify_swing(problem, solution.x, off, ctx.log)
+    result = solve_offline(inputs.model, inputs.key_poses, inputs.soles, off, ctx.log, start_swing(off))
+    problem, solution, margins = result.problem, result.solution, result.margins
+    ctx.log.info("offline: verification on a %.0f Hz grid\n%s", off.verify_rate_hz, margin_table(margins))
     accept(solution, margins, off.verify_rate_hz, ctx.log)
     figs = swing_figures(problem, solution.x, [s.frame for s in inputs.soles.values()], off.sample_rate_hz)
     ctx.log.info("offline: speed at t_h = %.3f s: %.2f m/s (peak %.2f m/s at %.3f s); kinematic bound %.2f m/s (%.0f %%)",
                  figs.hit_time_s, figs.speed_at_hit_m_s, figs.speed[figs.peak], float(figs.dense.t[figs.peak]), figs.bound.speed,
                  100 * figs.speed_at_hit_m_s / figs.bound.speed)
-    write_offline(out, off, problem, solution, margins, figs, inputs.support, inputs.urdf)
+    write_offline(out, off, problem, solution, margins, figs, inputs.support, inputs.urdf, result.starts)

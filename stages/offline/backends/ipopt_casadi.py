@@ -21,7 +21,8 @@ IPOPT_WARM_START = {"warm_start_init_point": "yes", "mu_init": 1e-6, "warm_start
 
 
 class _Jacobian(ca.Callback):
-    """The Jacobian callback of :func:`casadi_function`: fn(x)[1] on the pattern ``sp``."""
+    """The Jacobian callback of :func:`casadi_function`: fn(x)[1] on the pattern ``sp``, written straight into
+    CasADi's output buffer (``eval_buffer``: no DM is built per call)."""
 
     def __init__(self, name: str, opts: dict, fn: Callable, n: int, m: int, sp, mask_t: np.ndarray) -> None:
         ca.Callback.__init__(self)
@@ -40,9 +41,13 @@ class _Jacobian(ca.Callback):
     def get_sparsity_out(self, i):
         return self.sp
 
-    def eval(self, arg):
-        _, j = self.fn(np.asarray(arg[0], float).reshape(-1))
-        return [ca.DM(self.sp, j.T[self.mask_t])]
+    def has_eval_buffer(self):
+        return True
+
+    def eval_buffer(self, arg, res):
+        _, j = self.fn(np.frombuffer(arg[0], dtype=np.float64).copy())
+        np.frombuffer(res[0], dtype=np.float64)[:] = j.T[self.mask_t]
+        return 0
 
 
 class _Function(ca.Callback):
@@ -68,9 +73,13 @@ class _Function(ca.Callback):
     def get_sparsity_out(self, i):
         return ca.Sparsity.dense(self.m, 1)
 
-    def eval(self, arg):
-        v, _ = self.fn(np.asarray(arg[0], float).reshape(-1))
-        return [ca.DM(v)]
+    def has_eval_buffer(self):
+        return True
+
+    def eval_buffer(self, arg, res):
+        v, _ = self.fn(np.frombuffer(arg[0], dtype=np.float64).copy())
+        np.frombuffer(res[0], dtype=np.float64)[:] = v
+        return 0
 
     def has_jacobian(self):
         return True

@@ -22,6 +22,9 @@ from scipy.sparse import csc_matrix
 from swingopt.stages.offline.backends.common import FamilyCache, log, progress
 from swingopt.stages.offline.problem import SwingProblem
 
+CHECK_EVERY = 25
+"""Check the Jacobian against its sparsity pattern at the first evaluations and then every this many."""
+
 
 class SparseNLP:
     """The swing problem as ``lb <= g(x) <= ub`` with sparse Jacobian patterns (solver-independent).
@@ -37,7 +40,7 @@ class SparseNLP:
         self._f_x: np.ndarray | None = None
         self._f: tuple[np.ndarray, np.ndarray] | None = None
         self.history: list[tuple[int, float, float, float]] = []
-        self._warned = False
+        self._warned, self._checks = False, 0
         self.t_bounds = problem.settings.hit_time_bounds_s
         x_check = np.asarray(x0, float)
         n_lin = self._linear_block(x_check)
@@ -48,8 +51,8 @@ class SparseNLP:
                          + [("linear", float("nan"), str(i)) for i in range(n_lin)])
         self.nnz = int(self.eq_mask.sum() + self.in_mask.sum() + self.a_lin.nnz)
         self.n_rows = self.eq_mask.shape[0] + len(self.in_keep) + n_lin
-        log.info("sparse NLP: %d variables, %d rows (%d hit, %d nonlinear, %d linear), %d Jacobian non-zeros (%.1f %%)",
-                 problem.n_x, self.n_rows, self.eq_mask.shape[0], len(self.in_keep), n_lin, self.nnz,
+        log.info("sparse NLP: %d variables, %d rows (%d hit, %d nonlinear, %d linear; %d screened out), %d Jacobian non-zeros (%.1f %%)",
+                 problem.n_x, self.n_rows, self.eq_mask.shape[0], len(self.in_keep), n_lin, self.n_screened, self.nnz,
                  100.0 * self.nnz / (self.n_rows * problem.n_x))
 
     def _linear_block(self, x_check: np.ndarray) -> int:
@@ -86,10 +89,20 @@ class SparseNLP:
             in_mask = in_mask | self.problem.structural_pattern(ineq0)  # rows that are zero at the sampled points (capped distances)
         # Two-sided bands: rows i, j with c_j = S - c_i (S constant) become one row 0 <= c_i <= S.
         assert eq_mask is not None and in_mask is not None and jn0 is not None
-        self.in_keep, self.in_hi = ranged_rows(jn0, in_vals)
+        keep, self.in_hi = ranged_rows(jn0, in_vals)
+        near = in_vals[0][keep] <= self._screens(ineq0)[keep]  # rows far from their bound at x0 are screened out
+        self.in_keep, self.in_hi = keep[near], self.in_hi[near]
+        self.n_screened = int((~near).sum())
         self.eq_mask: np.ndarray = eq_mask
         self.in_mask: np.ndarray = in_mask[self.in_keep]
         return eq0, ineq0
+
+    def _screens(self, ineq) -> np.ndarray:
+        """Per nonlinear row, the value above which the row is left out of this solve (its family's
+        :attr:`~swingopt.stages.offline.families.base.Family.screen`; inf: never)."""
+        by_name = {f.name: f for f in self.problem.families}
+        out = [np.full(len(f.values), np.inf if by_name[f.name].screen is None else by_name[f.name].screen) for f in ineq if not f.linear]
+        return np.concatenate(out) if out else np.zeros(0)
 
     # ------------------------------------------------------------------ evaluation
     def _families(self, x: np.ndarray):
@@ -102,7 +115,10 @@ class SparseNLP:
         return eq, ineq
 
     def _check(self, jac: np.ndarray, mask: np.ndarray, name: str) -> None:
-        if not self._warned and np.any(np.abs(jac[~mask]) > 1e-12):
+        self._checks += 1
+        if self._warned or (self._checks > 4 and self._checks % CHECK_EVERY):  # a full scan costs ~10 ms on 3000 x 313
+            return
+        if np.any(np.abs(jac[~mask]) > 1e-12):
             self._warned = True
             log.warning("%s: Jacobian entry outside the sparsity pattern (max %.2e); it is dropped",
                         name, float(np.abs(jac[~mask]).max()))

@@ -125,6 +125,9 @@ class Family(ABC):
     """
 
     name: ClassVar[str]
+    screen: float | None = None
+    """Rows whose value at a solve's start exceeds this [unit] are left out of that solve (None: never); the
+    exchange loop finds them again on the dense grid if the solve then violates them."""
     kind: ClassVar[str] = INEQUALITY
     unit: ClassVar[str] = ""
     quantity: ClassVar[str] = ""

@@ -62,6 +62,7 @@ class Collision(Family, name="collision", unit="m", quantity="pair distance (box
                  collision_geometry: str) -> None:
         super().__init__(ctx.problem, COLLISION_TOL_M)
         self.pairs, self.collision_margin_m, self.collision_geometry = pairs, collision_margin_m, collision_geometry
+        self.screen = ctx.off.collision_screen_m
         self._pair_dofs: list[np.ndarray] | None = None
 
     def clearance(self, distances: torch.Tensor) -> torch.Tensor:

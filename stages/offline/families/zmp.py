@@ -58,6 +58,7 @@ class Zmp(Family, name="zmp", unit="m",
     def __init__(self, ctx: BuildContext, zmp_margin_m: float) -> None:
         super().__init__(ctx.problem, ZMP_TOL_M)
         self.tree, self.zmp_margin_m = ctx.tree, zmp_margin_m
+        self.screen = ctx.off.zmp_screen_m
         self.normals, self.offsets = edge_half_planes(ctx.polygon.hull)
 
     def point(self, q: torch.Tensor, qd: torch.Tensor, qdd: torch.Tensor) -> torch.Tensor:

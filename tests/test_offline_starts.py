@@ -1,0 +1,156 @@
+"""Issue 10's options of the offline NLP: the Bernstein hull of Eq. 12, row screening, starts (a solved swing, perturbed
+starts, the best of several).
+
+The hull is checked against the curve itself (LP vertices of the linear rows, sampled at 1 kHz), the screening against the
+families' own values, the starts against the problem's own equalities and an independent single-start solve.
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+import pytest
+import torch
+from configs import conf
+from scipy.optimize import linprog
+
+from swingopt.stages.keypose.stage import solve_key_poses
+from swingopt.stages.offline.artefact import spline_message
+from swingopt.stages.offline.backends.sparse import SparseNLP
+from swingopt.stages.offline.families.collision import Collision
+from swingopt.stages.offline.families.limits import JointPosition, JointVelocity
+from swingopt.stages.offline.problem import build_problem
+from swingopt.stages.offline.stage import solve
+from swingopt.stages.offline.starts import onto_hit_pose, perturbed_starts, solve_offline, spline_start
+
+LOG = logging.getLogger("test")
+LOOSE_CHECK = ("offline.max_sole_drift_m=5e-3", "offline.max_sole_drift_rad=1e-2")
+"""The dense check's sole allowance above SMALL's 1 mm band (at 5 Hz the drift between grid times reaches ~2 mm)."""
+SMALL = ("offline.n_ctrl=11", "offline.grid_rate_hz=5", "offline.zmp=false", "offline.collision=false", "offline.sole_band_m=1e-3",
+         "offline.sole_band_rad=2e-3", "offline.refinements=1")
+
+
+@pytest.fixture(scope="module")
+def keys(swing_model):
+    _, soles, solved = solve_key_poses(conf().keypose, swing_model)
+    return np.stack([s.q for s in solved]), soles
+
+
+def problem(swing_model, keys, *overrides):
+    key_q, soles = keys
+    return build_problem(swing_model, key_q, soles, conf(*overrides).offline)
+
+
+def linear_rows(prob):
+    """(A, b) of the limit families: A x + b >= 0."""
+    fams = [prob.family_of(JointPosition), prob.family_of(JointVelocity)]
+    return np.vstack([f.a for f in fams]), np.concatenate([f.b for f in fams])
+
+
+def test_bernstein_hull_keeps_every_admitted_swing_within_the_limits(swing_model, keys):
+    """LP vertices of the Bernstein rows (random directions, t_h fixed) are curves within the limits at 1 kHz, and
+    some of them break the plain control-point rows: the hull is looser than Eq. 12's, yet still for all t."""
+    prob = problem(swing_model, keys, "offline.hull=bernstein", "offline.n_ctrl=11")
+    plain = problem(swing_model, keys, "offline.n_ctrl=11")
+    a, b = linear_rows(prob)
+    a_p, b_p = linear_rows(plain)
+    assert np.all(np.abs(a).max(1) > 0)  # points that Eq. 10 fixes are not rows
+    lim = prob.km.limits
+    rng = np.random.default_rng(3)
+    broke_plain = 0
+    for _ in range(4):
+        c = rng.standard_normal(prob.n_x)
+        c[-1] = 0.0
+        res = linprog(c, A_ub=-a, b_ub=b, bounds=[(-50, 50)] * prob.nz + [(1.6, 1.6)], method="highs")
+        assert res.status == 0, res.message
+        swing = prob.dense_swing(res.x, 1000.0)
+        qj, vj = swing.q[:, 6:].numpy(), swing.qd[:, 6:].numpy()
+        assert qj.min(0).min() >= -10 and np.all(qj >= lim.lower - 1e-7) and np.all(qj <= lim.upper + 1e-7)
+        assert np.all(np.abs(vj) <= lim.velocity + 1e-7)
+        broke_plain += int((a_p @ res.x + b_p).min() < -1e-3)
+    assert broke_plain > 0
+
+
+def test_bernstein_hull_admits_every_plain_swing(swing_model, keys):
+    """Every point the control-point rows admit also meets the Bernstein rows (they are convex combinations)."""
+    prob = problem(swing_model, keys, "offline.hull=bernstein", "offline.n_ctrl=11")
+    plain = problem(swing_model, keys, "offline.n_ctrl=11")
+    a, b = linear_rows(prob)
+    a_p, b_p = linear_rows(plain)
+    rng = np.random.default_rng(4)
+    for _ in range(4):
+        c = rng.standard_normal(prob.n_x)
+        res = linprog(c, A_ub=-a_p, b_ub=b_p, bounds=[(-50, 50)] * prob.nz + [(1.6, 1.6)], method="highs")
+        assert res.status == 0
+        assert (a @ res.x + b).min() >= -1e-9
+
+
+def test_screened_rows_are_the_far_ones_at_the_start(swing_model, keys):
+    """``offline.collision_screen_m``: a solve's NLP holds exactly the collision rows within the screen at its start
+    (the family's own values), and a start where a screened row is near brings it back."""
+    prob = problem(swing_model, keys, "offline.grid_rate_hz=5", "offline.zmp=false", "offline.collision_screen_m=0.1")
+    x0 = prob.start(1.6, LOG)
+    coll = prob.family_of(Collision)
+    values = coll.values(x0)
+    nlp = SparseNLP(prob, x0, 10**9)
+    kept = [k for k in nlp.row_keys if k[0] == "collision"]
+    assert len(kept) == int((values <= 0.1).sum()) > 0 and nlp.n_screened == int((values > 0.1).sum()) > 0
+    coll.screen = None
+    assert sum(k[0] == "collision" for k in SparseNLP(prob, x0, 10**9).row_keys) == len(values)
+    coll.screen = float(np.sort(values)[-1]) - 1e-9  # every row but the farthest
+    assert SparseNLP(prob, x0, 10**9).n_screened == 1
+
+
+def test_a_solved_swing_starts_where_it_ended(swing_model, keys):
+    """x -> /offline/spline -> start is the identity when the key poses are the same."""
+    prob = problem(swing_model, keys, *SMALL)
+    x = prob.start(1.5, LOG) + 1e-3 * np.random.default_rng(0).standard_normal(prob.n_x)
+    x = onto_hit_pose(prob, x)
+    back = spline_start(prob, spline_message(prob, x))
+    assert np.max(np.abs(back - x)) < 1e-10
+
+
+def test_a_moved_hit_pose_is_met_by_the_start(swing_model, keys):
+    """A neighbour's start meets this problem's hitting key pose and Eq. 10's ends exactly (least-jerk change)."""
+    key_q, soles = keys
+    prob = problem(swing_model, keys, *SMALL)
+    x = prob.start(1.5, LOG)
+    moved = key_q.copy()
+    moved[1, 6 + prob.km.joint_names.index("RARM_JOINT1")] += 0.05
+    other = build_problem(swing_model, moved, soles, conf(*SMALL).offline)
+    start = spline_start(other, spline_message(prob, x))
+    assert np.max(np.abs(other.equalities(start).values)) < 1e-10
+    assert np.max(np.abs(prob.equalities(start).values)) == pytest.approx(0.05, rel=1e-9)
+    p = other.control_points(start)
+    ends = other.spline.evaluate(p, torch.tensor([0.0, other.spline.duration], dtype=torch.float64))
+    assert np.allclose(ends.numpy(), moved[[0, 2]], atol=1e-12)
+
+
+def test_perturbed_starts_are_seeded_and_spread(swing_model, keys):
+    prob = problem(swing_model, keys, *SMALL, "offline.starts=5", "offline.start_hit_time_spread_s=0.1", "offline.start_seed=7")
+    off = conf(*SMALL, "offline.starts=5", "offline.start_hit_time_spread_s=0.1", "offline.start_seed=7").offline
+    a, b = perturbed_starts(prob, off, None), perturbed_starts(prob, off, None)
+    assert len(a) == 5 and all(np.array_equal(u, v) for u, v in zip(a, b))
+    assert np.array_equal(a[0], prob.warm_start(off.hit_time_init_s))
+    t_h = np.array([x[-1] for x in a[1:]])
+    assert np.all(np.abs(t_h - off.hit_time_init_s) <= 0.1) and np.ptp(t_h) > 0.01
+    lim = prob.km.limits
+    dz = (a[1] - prob.warm_start(t_h[0]))[: prob.nz].reshape(prob.elim.n_free, prob.K)
+    assert np.all(dz[:, :6] == 0) and 0.01 < np.std(dz[:, 6:] / (lim.upper - lim.lower)) < 0.1
+
+
+@pytest.mark.slow
+def test_the_best_verified_start_is_kept(swing_model, keys):
+    """Three starts: start 0 is the stage's single solve (same objective), the kept one has the lowest verified objective."""
+    key_q, soles = keys
+    off = conf(*SMALL, *LOOSE_CHECK, "offline.starts=3", "offline.start_seed=1").offline
+    result = solve_offline(swing_model, key_q, soles, off, LOG)
+    runs = result.starts.runs
+    assert len(runs) == 3 and [r.index for r in runs] == [0, 1, 2]
+    verified = [r for r in runs if r.verified]
+    assert verified and result.starts.kept == min(verified, key=lambda r: r.objective).index
+    assert result.problem.objective_value(result.solution.x) == pytest.approx(min(r.objective for r in verified), abs=1e-12)
+    single = build_problem(swing_model, key_q, soles, conf(*SMALL, *LOOSE_CHECK).offline)
+    x = solve(single, conf(*SMALL, *LOOSE_CHECK).offline, LOG).x
+    assert runs[0].objective == pytest.approx(single.objective_value(x), rel=1e-9)
