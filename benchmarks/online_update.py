@@ -15,7 +15,8 @@ the physics steps: the updates' work does not depend on them. Each update is tim
 parts: the method's IK and QP, and the reference update (``exact``: the validate builder's window; ``first_order``:
 the first-order window from a recent exact build, whose background builds are timed apart). Printed per method,
 reference update and Delta t: calls, p50 / p99 / max [ms] of IK, QP, IK + QP, the reference update and the whole
-update, and the whole update's CPU p50 / p99 (wall p99 far above CPU p99: preempted by other load). Targets (issue 9):
+update (wall), and the thread CPU time of IK + QP and of the whole update (wall p99 far above CPU p99: preempted by
+other load; on a shared machine the CPU figures are the ones to judge). Targets (issue 9):
 IK + QP p99 <= 1 ms, whole update p99 <= 5 ms (the 200 Hz run real-time).
 
 A last block checks the first-order reference against the exact rebuild at the end of the -z case: the largest
@@ -37,7 +38,7 @@ import torch
 
 from swingopt.pipeline.artefacts import read_artefact
 from swingopt.pipeline.config import compose
-from swingopt.stages.online.case import CaseSpec, CaseWorld, load_world
+from swingopt.stages.online.case import CaseSpec, CaseWorld, changed_columns, load_world
 from swingopt.stages.online.hook import OnlineHook, UpdateRecord
 from swingopt.stages.online.linear import ExactReference, FirstOrderReference, RecentredReference, sensitivities
 from swingopt.stages.online.messages import SWEEP_TOPIC, OnlineSweep
@@ -46,10 +47,13 @@ from swingopt.stages.online.schedule import TargetPath
 from swingopt.stages.online.sweep import UNIT, steps
 from swingopt.stages.validate.live import LiveReference
 
+METHOD_CPU: list[float] = []
+"""The thread CPU time of each emulated update's method call (IK + QP) [s], collected by :func:`emulate`."""
+
 
 def sweep_cases(world: CaseWorld, artefact: str | None, limit: int | None) -> list[CaseSpec]:
     """The cases to emulate: those of the sweep in ``artefact`` (an online.mcap: its bisection probes, then its map
-    cells), or each direction's largest rate of the configured sweep; at most ``limit`` of them."""
+    cells), or each direction's largest rate of the configured sweep; of the configured methods, at most ``limit`` of each."""
     out: list[CaseSpec] = []
     if artefact is not None:
         for _, sw in read_artefact(artefact, expected_stage="online").read(SWEEP_TOPIC, OnlineSweep):
@@ -59,19 +63,31 @@ def sweep_cases(world: CaseWorld, artefact: str | None, limit: int | None) -> li
         sw = world.conf.online.sweep
         top = steps(sw.max_rate_m_s, sw.resolution_m_s) * sw.resolution_m_s
         out = [CaseSpec(m, (UNIT[d][0] * top, UNIT[d][1] * top), "bisection", d) for m in world.conf.online.methods for d in sw.directions]
-    return out[:limit] if limit else out
+    per_method = [[c for c in out if c.method == m] for m in world.conf.online.methods]  # the configured methods' cases
+    return [c for cases in per_method for c in (cases[:limit] if limit else cases)]
 
 
 def emulate(world: CaseWorld, spec: CaseSpec, reference) -> tuple[list[UpdateRecord], LiveReference]:
     """The case's online loop on the plan's live reference, one hook call per control step (no physics)."""
     plan = world.plan
     modifier = make_modifier(spec.method, ModifierContext(plan, world.sm, world.conf, world.soles))
+    method_cpu: list[float] = []
+    untimed = modifier.update
+
+    def timed(current_time, target):
+        c0 = time.thread_time()
+        res = untimed(current_time, target)
+        method_cpu.append(time.thread_time() - c0)
+        return res
+
+    modifier.update = timed  # type: ignore[method-assign]  # the method's own CPU time (IK + QP), apart from the reference
     n = len(world.physics.reference.t)
     hook = OnlineHook(plan, modifier, TargetPath(plan.hit_position.copy(), spec.delta_r), world.schedule, reference, n)
     live = LiveReference(world.physics.reference)
     for k in range(n):
         live.open_from = live.step = k
         hook(SimpleNamespace(swing=True, k=k), live)
+    METHOD_CPU.extend(method_cpu)
     return hook.records, live
 
 
@@ -87,10 +103,10 @@ def _row(name: str, values: Sequence[float]) -> str:
     return f"  {name:24s} {len(v):7d} {p50:9.3f} {p99:9.3f} {v.max():9.3f}"
 
 
-def report(label: str, records: list[UpdateRecord], background: list[float]) -> None:
+def report(label: str, records: list[UpdateRecord], background: list[float], method_cpu: list[float]) -> None:
     """The latency table of one (method, reference update, Delta t)."""
     parts = {"IK": [r.result.ik_time_s for r in records], "QP": [r.result.qp_time_s for r in records],
-             "IK + QP": [r.result.ik_time_s + r.result.qp_time_s for r in records],
+             "IK + QP": [r.result.ik_time_s + r.result.qp_time_s for r in records], "IK + QP (CPU)": method_cpu,
              "reference update": [r.reference_time_s for r in records], "whole update": [r.total_time_s for r in records],
              "whole update (CPU)": [r.cpu_time_s for r in records]}
     print(f"\n{label}")
@@ -100,10 +116,12 @@ def report(label: str, records: list[UpdateRecord], background: list[float]) -> 
     if background:
         print(_row("background exact build", background) + "   (first_order: used exact_latency_s after its start)")
     flagged = sum(r.result.flagged for r in records)
-    ik_qp = 1e3 * np.percentile(parts["IK + QP"], 99)
-    whole = 1e3 * np.percentile(parts["whole update"], 99)
-    print(f"  flagged updates {flagged}; IK + QP p99 {ik_qp:.3f} ms ({'meets' if ik_qp <= 1.0 else 'misses'} 1 ms), "
-          f"whole update p99 {whole:.3f} ms ({'meets' if whole <= 5.0 else 'misses'} 5 ms)")
+    for kind, ik_key, whole_key in (("wall", "IK + QP", "whole update"), ("CPU", "IK + QP (CPU)", "whole update (CPU)")):
+        ik_qp = 1e3 * np.percentile(parts[ik_key], 99)
+        whole = 1e3 * np.percentile(parts[whole_key], 99)
+        print(f"  {kind}: IK + QP p99 {ik_qp:.3f} ms ({'meets' if ik_qp <= 1.0 else 'misses'} 1 ms), "
+              f"whole update p99 {whole:.3f} ms ({'meets' if whole <= 5.0 else 'misses'} 5 ms)")
+    print(f"  flagged updates {flagged}")
 
 
 def accuracy(world: CaseWorld, fast: FirstOrderReference, spec: CaseSpec) -> None:
@@ -134,7 +152,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--period", default="0.065,0.005", help="comma-separated Delta t [s] (default 0.065,0.005)")
     p.add_argument("--cases", help="online.mcap whose sweep's cases (bisection probes, map cells) to emulate "
                                    "(default: each direction's largest rate of the configured sweep)")
-    p.add_argument("--limit", type=int, default=None, help="at most this many cases per reference update and Delta t")
+    p.add_argument("--limit", type=int, default=None, help="at most this many cases of each method per reference update and Delta t")
     p.add_argument("--no-gc", action="store_true", help="freeze and disable Python's garbage collector before the sweeps")
     p.add_argument("overrides", nargs="*", help="config overrides (offline=paper_cwc is added)")
     args = p.parse_args(argv)
@@ -146,7 +164,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         world = load_world(replace(conf, online=replace(conf.online, reference_update="exact")), args.offline)
         if "first_order" in modes and sens is None:
             t0 = time.perf_counter()
-            sens = sensitivities(world.plan, world.physics.builder, world.plan.arm_columns.tolist())
+            sens = sensitivities(world.plan, world.physics.builder, changed_columns(world.conf, world.plan))
             print(f"first-order sensitivities: {time.perf_counter() - t0:.1f} s (once per job)")
         cases = sweep_cases(world, args.cases, args.limit)
         print(f"\nswing t_h = {world.plan.hit_time_s:.4f} s, t_end = {world.schedule.last_update_s:.4f} s, Delta t = {period * 1e3:g} ms, "
@@ -160,6 +178,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             for method in world.conf.online.methods:
                 recs: list[UpdateRecord] = []
                 background: list[float] = []
+                METHOD_CPU.clear()
                 t0 = time.perf_counter()
                 for spec in (c for c in cases if c.method == method):
                     ref = ExactReference(world.plan, world.physics.builder) if fast is None else recentred(world, fast)
@@ -167,7 +186,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                     recs += records
                     background += getattr(ref, "build_times_s", [])
                 report(f"method {method}, reference update {mode}, Delta t {period * 1e3:g} ms ({time.perf_counter() - t0:.0f} s)",
-                       recs, background)
+                       recs, background, list(METHOD_CPU))
         gc.enable()
         if fast is not None and period == float(args.period.split(",")[0]):
             for dr in ((0.0, -0.1), (0.0, -0.2)):
