@@ -14,6 +14,7 @@ Stages are found through the ``swingopt.stages`` entry-point group
 
 from __future__ import annotations
 
+import importlib
 import logging
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
@@ -61,6 +62,10 @@ class Stage(ABC):
         config_keys: config groups its result depends on (part of its fingerprint).
         channels: topic -> message dataclass (:mod:`swingopt.pipeline.messages`) of its own channels.
         report: ``"module:function"`` rendering its report section from its artefact (None: generic).
+        work: the module doing the work, with ``preflight(conf)`` (optional) and ``run(ctx, out)`` functions; imported
+            only when the stage checks or runs, so that a declaration stays light (the registry imports every
+            declaration when a command starts). None: the class overrides :meth:`preflight` / :meth:`run` itself.
+        rows: ``"module:function"`` giving :meth:`table_rows` (None: no rows).
         summary: one line for the stage table of ``swingopt --help``-like listings.
     """
 
@@ -72,6 +77,8 @@ class Stage(ABC):
     config_keys: ClassVar[tuple[str, ...]] = ()
     channels: ClassVar[dict[str, type]] = {}
     report: ClassVar[str | None] = None
+    work: ClassVar[str | None] = None
+    rows: ClassVar[str | None] = None
     summary: ClassVar[str] = ""
 
     @classmethod
@@ -79,18 +86,33 @@ class Stage(ABC):
         """File name of the artefact the stage writes in the run dir."""
         return f"{cls.name}.mcap"
 
-    def preflight(self, conf: Any) -> None:  # noqa: B027 - optional hook
-        """Check the stage's inputs from config before any stage runs (raise a SwingoptError)."""
+    def preflight(self, conf: Any) -> None:
+        """Check the stage's inputs from config before any stage runs (raise a SwingoptError): ``work``'s
+        ``preflight(conf)`` where it has one."""
+        check = getattr(self._work(), "preflight", None) if self.work else None
+        if check is not None:
+            check(conf)
 
-    @abstractmethod
     def run(self, ctx: StageContext, out: ArtefactWriter) -> None:
-        """Compute and write the stage's artefact into ``out``."""
+        """Compute and write the stage's artefact into ``out``: ``work``'s ``run(ctx, out)``."""
+        if not self.work:
+            raise NotImplementedError(f"stage {self.name!r} declares no work module and does not override run()")
+        self._work().run(ctx, out)
+
+    @classmethod
+    def _work(cls) -> Any:
+        assert cls.work is not None
+        return importlib.import_module(cls.work)
 
     @classmethod
     def table_rows(cls, art: Artefact) -> list[dict[str, Any]]:
         """Rows this stage's artefact adds to a sweep's table (``swingopt-aggregate``): flat ``{column: value}``
-        dicts of numbers, strings or booleans, one per case the artefact holds. Default: none."""
-        return []
+        dicts of numbers, strings or booleans, one per case the artefact holds (``rows``; default: none)."""
+        if not cls.rows:
+            return []
+        module, function = cls.rows.split(":")
+        rows: list[dict[str, Any]] = getattr(importlib.import_module(module), function)(art)
+        return rows
 
 
 class Hook(ABC):

@@ -19,10 +19,7 @@ another ``inputs.patterns``. This module is the stage's declaration (light impor
 
 from __future__ import annotations
 
-from typing import Any
-
-from swingopt.pipeline.artefacts import Artefact, ArtefactWriter
-from swingopt.pipeline.stage import Stage, StageContext
+from swingopt.pipeline.stage import Stage
 from swingopt.stages.accuracy.config import AccuracyConf
 from swingopt.stages.accuracy.messages import CHANNELS
 
@@ -39,20 +36,5 @@ class AccuracyStage(Stage):
     channels = CHANNELS
     report = "swingopt.stages.accuracy.report:render_accuracy_stage"
     summary = "the required prediction accuracy: pattern selection + online modification, Monte Carlo in PyBullet"
-
-    def preflight(self, conf: Any) -> None:
-        from swingopt.stages.accuracy import stage  # heavy (torch, PyBullet): the registry imports declarations only
-
-        stage.preflight(conf)
-
-    def run(self, ctx: StageContext, out: ArtefactWriter) -> None:
-        from swingopt.stages.accuracy import stage  # heavy: see preflight
-
-        stage.run(ctx, out)
-
-    @classmethod
-    def table_rows(cls, art: Artefact) -> list[dict[str, Any]]:
-        """One row per Monte Carlo run."""
-        from swingopt.stages.accuracy import rows  # reads messages only, but keeps the declaration light
-
-        return rows.table_rows(art)
+    work = "swingopt.stages.accuracy.stage"  # preflight(conf), run(ctx, out); imported when the stage checks or runs
+    rows = "swingopt.stages.accuracy.rows:table_rows"

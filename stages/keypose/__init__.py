@@ -6,10 +6,7 @@ the work is in :mod:`.stage`.
 
 from __future__ import annotations
 
-from typing import Any
-
-from swingopt.pipeline.artefacts import ArtefactWriter
-from swingopt.pipeline.stage import Stage, StageContext
+from swingopt.pipeline.stage import Stage
 from swingopt.stages.keypose.config import KeyposeConf
 from swingopt.stages.keypose.messages import CHANNELS
 
@@ -25,13 +22,4 @@ class KeyposeStage(Stage):
     channels = CHANNELS
     report = "swingopt.stages.keypose.report:render_keypose"
     summary = "Table I key poses with fixed flat feet (IK)"
-
-    def preflight(self, conf: Any) -> None:
-        from swingopt.stages.keypose import stage  # heavy (torch, cvxpy): the registry imports declarations only
-
-        stage.preflight(conf)
-
-    def run(self, ctx: StageContext, out: ArtefactWriter) -> None:
-        from swingopt.stages.keypose import stage  # heavy: see preflight
-
-        stage.run(ctx, out)
+    work = "swingopt.stages.keypose.stage"  # preflight(conf), run(ctx, out); imported when the stage checks or runs

@@ -6,10 +6,7 @@ the work is in :mod:`.stage`.
 
 from __future__ import annotations
 
-from typing import Any
-
-from swingopt.pipeline.artefacts import ArtefactWriter
-from swingopt.pipeline.stage import Stage, StageContext
+from swingopt.pipeline.stage import Stage
 from swingopt.robots.config import RobotConf
 from swingopt.stages.model.messages import CHANNELS
 
@@ -25,13 +22,4 @@ class ModelStage(Stage):
     channels = CHANNELS
     report = "swingopt.stages.model.report:render_model"
     summary = "robot URDF + racket, mass properties"
-
-    def preflight(self, conf: Any) -> None:
-        from swingopt.stages.model import stage  # heavy (torch, pytorch-kinematics): the registry imports declarations only
-
-        stage.preflight(conf)
-
-    def run(self, ctx: StageContext, out: ArtefactWriter) -> None:
-        from swingopt.stages.model import stage  # heavy: see preflight
-
-        stage.run(ctx, out)
+    work = "swingopt.stages.model.stage"  # preflight(conf), run(ctx, out); imported when the stage checks or runs

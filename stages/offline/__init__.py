@@ -6,10 +6,7 @@ the work is in :mod:`.stage` (docs/offline.md).
 
 from __future__ import annotations
 
-from typing import Any
-
-from swingopt.pipeline.artefacts import ArtefactWriter
-from swingopt.pipeline.stage import Stage, StageContext
+from swingopt.pipeline.stage import Stage
 from swingopt.stages.offline.config import OfflineConf
 from swingopt.stages.offline.messages import CHANNELS
 
@@ -25,13 +22,4 @@ class OfflineStage(Stage):
     channels = CHANNELS
     report = "swingopt.stages.offline.report:render_offline"
     summary = "optimal B-spline swing, Eqs. 9-15, verified at 1 kHz"
-
-    def preflight(self, conf: Any) -> None:
-        from swingopt.stages.offline import stage  # heavy (torch, PyBullet, solvers): the registry imports declarations only
-
-        stage.preflight(conf)
-
-    def run(self, ctx: StageContext, out: ArtefactWriter) -> None:
-        from swingopt.stages.offline import stage  # heavy: see preflight
-
-        stage.run(ctx, out)
+    work = "swingopt.stages.offline.stage"  # preflight(conf), run(ctx, out); imported when the stage checks or runs

@@ -24,10 +24,7 @@ loads at start-up: light imports only); the work is in :mod:`.stage`. Modules, o
 
 from __future__ import annotations
 
-from typing import Any
-
-from swingopt.pipeline.artefacts import Artefact, ArtefactWriter
-from swingopt.pipeline.stage import Stage, StageContext
+from swingopt.pipeline.stage import Stage
 from swingopt.stages.online.config import OnlineConf
 from swingopt.stages.online.messages import CHANNELS
 
@@ -44,20 +41,5 @@ class OnlineStage(Stage):
     channels = CHANNELS
     report = "swingopt.stages.online.report:render_online"
     summary = "online swing modification for a drifting target (Sec. IV-V) in PyBullet: success, rates, maps"
-
-    def preflight(self, conf: Any) -> None:
-        from swingopt.stages.online import stage  # heavy (torch, PyBullet): the registry imports declarations only
-
-        stage.preflight(conf)
-
-    def run(self, ctx: StageContext, out: ArtefactWriter) -> None:
-        from swingopt.stages.online import stage  # heavy: see preflight
-
-        stage.run(ctx, out)
-
-    @classmethod
-    def table_rows(cls, art: Artefact) -> list[dict[str, Any]]:
-        """One row per case of the artefact (the single cases, the bisection probes, the map cells)."""
-        from swingopt.stages.online import rows  # reads messages only, but keeps the declaration light
-
-        return rows.table_rows(art)
+    work = "swingopt.stages.online.stage"  # preflight(conf), run(ctx, out); imported when the stage checks or runs
+    rows = "swingopt.stages.online.rows:table_rows"

@@ -23,10 +23,7 @@ is in :mod:`.stage`. Modules, one concept each:
 
 from __future__ import annotations
 
-from typing import Any
-
-from swingopt.pipeline.artefacts import Artefact, ArtefactWriter
-from swingopt.pipeline.stage import Stage, StageContext
+from swingopt.pipeline.stage import Stage
 from swingopt.stages.patterns.config import PatternsConf
 from swingopt.stages.patterns.messages import CHANNELS
 
@@ -42,20 +39,5 @@ class PatternsStage(Stage):
     channels = CHANNELS
     report = "swingopt.stages.patterns.report:render_patterns"
     summary = "the grid of precomputed swings (Sec. V): per cell IK, warm-started offline solve, PyBullet verdict"
-
-    def preflight(self, conf: Any) -> None:
-        from swingopt.stages.patterns import stage  # heavy (torch, solvers): the registry imports declarations only
-
-        stage.preflight(conf)
-
-    def run(self, ctx: StageContext, out: ArtefactWriter) -> None:
-        from swingopt.stages.patterns import stage  # heavy: see preflight
-
-        stage.run(ctx, out)
-
-    @classmethod
-    def table_rows(cls, art: Artefact) -> list[dict[str, Any]]:
-        """One row per pattern."""
-        from swingopt.stages.patterns import rows  # reads messages only, but keeps the declaration light
-
-        return rows.table_rows(art)
+    work = "swingopt.stages.patterns.stage"  # preflight(conf), run(ctx, out); imported when the stage checks or runs
+    rows = "swingopt.stages.patterns.rows:table_rows"

@@ -11,3 +11,24 @@ ball), :mod:`.tracking` (joint PD), :mod:`.stabiliser` (Kajita-style ZMP stabili
 (the artefact's message types), :mod:`.artefact` (what the stage writes), :mod:`.report` (its report section)
 and :mod:`.stage` (the stage).
 """
+
+from __future__ import annotations
+
+from swingopt.pipeline.stage import Stage
+from swingopt.stages.validate.config import ValidateConf
+from swingopt.stages.validate.messages import CHANNELS
+
+
+class ValidateStage(Stage):
+    """Run the planned swing in PyBullet and judge it."""
+
+    name = "validate"
+    config_group = "validate"
+    config_schema = ValidateConf
+    report = "swingopt.stages.validate.report:render_validate"
+    summary = "the swing in PyBullet with a ZMP stabiliser: verdict"
+    requires = ("offline",)
+    after = ("patterns",)  # the card's order: keypose -> offline -> patterns -> validate -> online (docs/architecture.md)
+    config_keys = ("robot", "validate")
+    channels = CHANNELS
+    work = "swingopt.stages.validate.stage"  # preflight(conf), run(ctx, out); imported when the stage checks or runs
