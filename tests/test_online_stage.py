@@ -97,10 +97,12 @@ def _cli(tmp: Path, *overrides: str) -> subprocess.Popen:
 
 BAD = {
     "nan_rate": (("online.delta_r_m_s=[nan,0.0]",), ("online.delta_r_m_s", "finite")),
+    "inf_rate": (("online.delta_r_m_s=[0.0,inf]",), ("online.delta_r_m_s", "finite")),
     "zero_period": (("online.update_period_s=0",), ("online.update_period_s", "0 < x")),
+    "negative_period": (("online.update_period_s=-0.065",), ("online.update_period_s", "0 < x")),
     "t_end_before_0": (("online.stop_before_hit_s=0.95",), ("online.stop_before_hit_s", "t_h = 0.9000 s")),
+    "t_end_at_t_h": (("online.stop_before_hit_s=0",), ("online.stop_before_hit_s", "0 < x")),
     "unknown_method": (("online.methods=[foo]",), ("online.methods", "'paper'")),
-    "balance_not_there": (("online.methods=[balance]",), ("online.methods", "allowed: paper")),
 }
 
 
@@ -110,8 +112,6 @@ def test_bad_input_exits_2_naming_the_key_and_writes_no_artefact(offline, pipeli
     cases["no_racket_arm"] = ((), (str(armless), "has no racket arm"))
     procs = {}
     for name, (overrides, _) in cases.items():
-        if name == "balance_not_there" and _balance_installed():
-            continue
         (tmp_path / name).mkdir()
         given = armless if name == "no_racket_arm" else offline
         procs[name] = _cli(tmp_path / name, f"inputs.offline={given}", *overrides)
@@ -122,12 +122,6 @@ def test_bad_input_exits_2_naming_the_key_and_writes_no_artefact(offline, pipeli
             assert text in err, (name, text, err[-2000:])
         assert len(err.strip().splitlines()) <= 3, (name, err)  # one clear line, no traceback
         assert not list((tmp_path / name).rglob("online.mcap")), name
-
-
-def _balance_installed() -> bool:
-    from swingopt.stages.online.modifier import available_methods
-
-    return "balance" in available_methods()
 
 
 @pytest.fixture(scope="module")
