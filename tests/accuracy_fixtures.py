@@ -38,7 +38,7 @@ T_H = 1.596
 T_END = 1.43
 
 
-def _pattern(grid: PatternGrid, index: int, status: str) -> Pattern:
+def make_pattern(grid: PatternGrid, index: int, status: str) -> Pattern:
     ix, iz = grid.cell(index)
     cx, cz = grid.bounds(index)
     solved = status in ("success", "validate_failed")
@@ -80,7 +80,7 @@ def _pattern(grid: PatternGrid, index: int, status: str) -> Pattern:
 def write_patterns_artefact(path: Path) -> PatternGrid:
     """``path`` <- a 3 x 3 grid of the paper's cells with the statuses of :data:`STATUSES`; returns its grid."""
     grid = PatternGrid(np.array(ORIGIN_M), np.array([0.0, 1.0, 0.0]), CELL_M, SHAPE)
-    patterns = [_pattern(grid, i, s) for i, s in enumerate(STATUSES)]
+    patterns = [make_pattern(grid, i, s) for i, s in enumerate(STATUSES)]
     msg = PatternGridMessage(
         origin_m=list(ORIGIN_M),
         normal=[0.0, 1.0, 0.0],

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from accuracy_fixtures import make_pattern
 from configs import conf
 
 from swingopt.pipeline.errors import ConfigError
@@ -16,6 +17,8 @@ from swingopt.stages.accuracy.analysis import largest_box, wilson
 from swingopt.stages.accuracy.sampling import draws
 from swingopt.stages.accuracy.stage import check_times
 from swingopt.stages.accuracy.target import ConvergingTarget
+from swingopt.stages.patterns import checkpoint
+from swingopt.stages.patterns.cell_size import AXES, PAPER_WORST_RATES_M_S
 from swingopt.stages.patterns.grid import PatternGrid
 
 T_H = 1.596
@@ -99,8 +102,6 @@ def test_waves_start_every_cell_from_a_solved_neighbour():
 
 def test_the_paper_cell_rule():
     """2 x the worst-case rate x t_end per axis: the paper's rates (x 0.02, z 0.06 m/s) and t_end 1.43 s give 0.0572 x 0.1716 m."""
-    from swingopt.stages.patterns.cell_size import AXES, PAPER_WORST_RATES_M_S  # the rule's constants only
-
     rates = {"+x": 0.05, "-x": 0.02, "+z": 0.06, "-z": 0.20}
     cell = [2.0 * min(rates[a], rates[b]) * 1.43 for a, b in AXES]
     assert cell == pytest.approx([0.0572, 0.1716]) and list(PAPER_WORST_RATES_M_S) == [0.02, 0.06]
@@ -174,3 +175,23 @@ def test_after_orders_without_pulling_in():
     assert reg.order() == ("a", "z", "b")
     assert plan(["b"], reg, ()) == ["a", "b"]
     assert plan(["b", "z"], reg, ()) == ["a", "z", "b"]
+
+
+def test_checkpoint_round_trip_and_what_its_key_depends_on(tmp_path):
+    g = grid((3, 3))
+    p = make_pattern(g, 4, "success")
+    base, digests = conf(), {"keypose": "k" * 64, "offline": "o" * 64}
+    key = checkpoint.cell_key(base, digests, (0, 0), None)
+    folder = checkpoint.cells_dir(tmp_path)
+    checkpoint.save(folder, (0, 0), key, p)
+    assert checkpoint.load(folder, (0, 0), key) == p
+    # another config value, input, place or start: another key (redone); the grid's shape, jobs and bar: the same key
+    assert checkpoint.cell_key(conf("offline.zmp_margin_m=0.03"), digests, (0, 0), None) != key
+    assert checkpoint.cell_key(base, {**digests, "offline": "x" * 64}, (0, 0), None) != key
+    assert len({checkpoint.cell_key(base, digests, c, s) for c, s in [((0, 0), None), ((1, 0), None), ((0, 0), (1, 0))]}) == 3
+    assert checkpoint.cell_key(conf("patterns.shape=[5,5]", "patterns.n_jobs=1", "patterns.progress=false"), digests, (0, 0), None) == key
+    assert checkpoint.load(folder, (0, 0), "another") is None and checkpoint.load(folder, (1, 1), key) is None
+    (folder / "cell_0_0.json").write_text("{trunc")
+    assert checkpoint.load(folder, (0, 0), key) is None
+    checkpoint.remove(folder)
+    assert not list(folder.glob("*.json"))

@@ -125,7 +125,14 @@ def _from_base(base: BaseSwing, index: int) -> SolvedSwing:
 
 
 def run_cell(
-    conf, keypose_path: str, grid: PatternGrid, hit_start: np.ndarray, index: int, start: Start | None, base: BaseSwing | None
+    conf,
+    keypose_path: str,
+    grid: PatternGrid,
+    hit_start: np.ndarray,
+    index: int,
+    start: Start | None,
+    base: BaseSwing | None,
+    log_dir: Path | None = None,
 ) -> CellOutcome:
     """The pattern of cell ``index`` (module docstring): from ``start`` (None: cold), or the base swing when ``base`` is given.
 
@@ -133,7 +140,28 @@ def run_cell(
         conf: the whole config; keypose_path: ``keypose.mcap`` (theta_0, theta_f, the soles); grid: the targets.
         hit_start: (n_dof,) the base swing's theta(t_h): the IK's start and posture reference.
         index: the cell; start: the neighbour's swing to start from (None: cold); base: the base swing (centre cell only).
+        log_dir: where the cell's log lines go as well (``cell_<index>.log``; a joblib worker has no console).
     """
+    if log_dir is None:
+        return _run_cell(conf, keypose_path, grid, hit_start, index, start, base)
+    handler = logging.FileHandler(Path(log_dir) / f"cell_{index}.log", mode="w")
+    handler.setFormatter(logging.Formatter("[%(asctime)s][%(name)s][%(levelname)s] - %(message)s"))
+    level = log.level
+    log.addHandler(handler)
+    if log.getEffectiveLevel() > logging.INFO:  # a fresh worker process: no configured level
+        log.setLevel(logging.INFO)
+    try:
+        return _run_cell(conf, keypose_path, grid, hit_start, index, start, base)
+    finally:
+        log.removeHandler(handler)
+        handler.close()
+        log.setLevel(level)
+
+
+def _run_cell(
+    conf, keypose_path: str, grid: PatternGrid, hit_start: np.ndarray, index: int, start: Start | None, base: BaseSwing | None
+) -> CellOutcome:
+    """:func:`run_cell` without its log file."""
     torch.set_num_threads(conf.torch_threads)  # per job: joblib workers are reused
     t0, pc = time.perf_counter(), conf.patterns
     inputs = load_inputs(StageContext(conf, Path(keypose_path).parent, {"keypose": Path(keypose_path)}, log))

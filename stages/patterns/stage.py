@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import time
 from collections.abc import Iterator
+from dataclasses import replace
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -28,6 +30,7 @@ from swingopt.pipeline.stage import StageContext
 from swingopt.stages.keypose.messages import SupportPolygon
 from swingopt.stages.offline.backends import backend_names
 from swingopt.stages.offline.messages import SUPPORT_TOPIC as OFFLINE_SUPPORT_TOPIC
+from swingopt.stages.patterns import checkpoint
 from swingopt.stages.patterns.base import BaseSwing, read_base
 from swingopt.stages.patterns.cell import CellOutcome, run_cell
 from swingopt.stages.patterns.cell_size import PAPER_CELL_M, CellSource, cell_from_config, cell_from_online
@@ -68,45 +71,74 @@ def _cells(
     grid: PatternGrid,
     hit_start: np.ndarray,
     todo: list[tuple[int, Start | None, BaseSwing | None]],
+    log_dir: Path,
 ) -> Iterator[CellOutcome]:
     """The outcomes of one wave's cells as they finish (in this process when ``patterns.n_jobs`` is 1 or the wave has one cell)."""
     n_jobs, q = min(conf.patterns.n_jobs, len(todo)), hit_start
     if n_jobs == 1:
-        yield from (run_cell(conf, keypose, grid, q, i, s, b) for i, s, b in todo)
+        yield from (run_cell(conf, keypose, grid, q, i, s, b, log_dir) for i, s, b in todo)
         return
     yield from Parallel(n_jobs=n_jobs, return_as="generator_unordered")(
-        delayed(run_cell)(conf, keypose, grid, q, i, s, b) for i, s, b in todo
+        delayed(run_cell)(conf, keypose, grid, q, i, s, b, log_dir) for i, s, b in todo
     )
 
 
-def solve_grid(conf: Any, keypose: str, grid: PatternGrid, base: BaseSwing, log) -> dict[int, Pattern]:
-    """Every cell's pattern, wave by wave (module docstring)."""
+def _place(grid: PatternGrid, index: int) -> tuple[int, int]:
+    """A cell's place in cells from the centre."""
+    ix, iz = grid.cell(index)
+    return ix - grid.shape[0] // 2, iz - grid.shape[1] // 2
+
+
+def _log_cell(log, p: Pattern, note: str = "") -> None:
+    log.info(
+        "patterns: cell %d (%d, %d) at [%+.3f, %+.3f] m: %s%s, %s %s, %.0f s%s",
+        p.index,
+        p.ix,
+        p.iz,
+        *p.offset_m,
+        p.status.upper(),
+        "" if p.cause is None else f" ({p.cause})",
+        p.source,
+        "" if p.start_from is None else f"from {p.start_from}",
+        p.solve_time_s,
+        note,
+    )
+
+
+def solve_grid(
+    conf: Any, keypose: str, grid: PatternGrid, base: BaseSwing, log, folder: Path, digests: dict[str, str]
+) -> dict[int, Pattern]:
+    """Every cell's pattern, wave by wave (module docstring); a cell finished by an earlier, killed run of the same inputs
+    and config is taken from ``folder`` (:mod:`.checkpoint`), every other one is written there as it finishes."""
     pc = conf.patterns
     patterns: dict[int, Pattern] = {}
     starts: dict[int, Start] = {}
     with tqdm(total=grid.size, desc="patterns", unit="pattern", disable=not pc.progress) as bar:
         for wave in grid.waves():
-            todo = []
+            todo, keys = [], {}
             for i in wave:
                 nearest = grid.nearest(i, list(starts)) if pc.warm_start else None
+                keys[i] = checkpoint.cell_key(
+                    conf, digests, _place(grid, i), None if nearest is None or i == grid.centre_index else _place(grid, nearest)
+                )
+                done = None if conf.force else checkpoint.load(folder, _place(grid, i), keys[i])
+                if done is not None:
+                    ix, iz = grid.cell(i)  # this grid's indices (the cell may come from a smaller grid)
+                    done = replace(done, index=i, ix=ix, iz=iz, start_from=None if done.start_from is None else nearest)
+                    patterns[i] = done
+                    if done.spline is not None:
+                        starts[i] = Start(i, done.spline)
+                    _log_cell(log, done, " (finished by an earlier run: patterns.cells/)")
+                    bar.update(1)
+                    continue
                 todo.append((i, None if nearest is None else starts[nearest], base if i == grid.centre_index else None))
-            for outcome in _cells(conf, keypose, grid, base.hit.q, todo):
+            for outcome in _cells(conf, keypose, grid, base.hit.q, todo, folder) if todo else ():
                 p = outcome.pattern
                 patterns[p.index] = p
+                checkpoint.save(folder, _place(grid, p.index), keys[p.index], p)
                 if outcome.start is not None:
                     starts[p.index] = outcome.start
-                log.info(
-                    "patterns: cell %d (%d, %d) at [%+.3f, %+.3f] m: %s%s, %s %s, %.0f s",
-                    p.index,
-                    p.ix,
-                    p.iz,
-                    *p.offset_m,
-                    p.status.upper(),
-                    "" if p.cause is None else f" ({p.cause})",
-                    p.source,
-                    "" if p.start_from is None else f"from {p.start_from}",
-                    p.solve_time_s,
-                )
+                _log_cell(log, p)
                 bar.update(1)
     return patterns
 
@@ -158,7 +190,9 @@ def run(ctx: StageContext, out: ArtefactWriter) -> None:
         base.hit.hit_time_s,
     )
     t0 = time.perf_counter()
-    patterns = solve_grid(conf, str(ctx.inputs["keypose"]), grid, base, log)
+    digests = {name: ctx.artefact(name).provenance.content_sha256 for name in ("keypose", "offline")}
+    folder = checkpoint.cells_dir(ctx.run_dir)
+    patterns = solve_grid(conf, str(ctx.inputs["keypose"]), grid, base, log, folder, digests)
     wall = time.perf_counter() - t0
     msg = grid_message(grid, source, base, conf, patterns, wall)
     ok = sum(p.success for p in patterns.values())
@@ -178,3 +212,4 @@ def run(ctx: StageContext, out: ArtefactWriter) -> None:
     out.write(SUPPORT_TOPIC, off.read_first(OFFLINE_SUPPORT_TOPIC, SupportPolygon), 0)
     out.attach(INDEX_ATTACHMENT, parquet_bytes(index_table(list(patterns.values()))), "application/vnd.apache.parquet")
     out.attach("robot.urdf", base.urdf.encode(), "application/xml")
+    checkpoint.remove(folder)
