@@ -156,8 +156,10 @@ def test_the_online_report_renders_in_headless_chromium(swept, tmp_path):
     report = builder.build_report(swept)
     html = report.read_text(encoding="utf-8")
     assert 'id="stage-online"' in html and "Fig. 13" in html and "Success map" in html
-    n = html.count('class="plotly-graph-div"')
-    assert n == 4  # Figs. 13 and 14, the map, the latency histogram (the run dir holds online.mcap alone)
+    online = html[html.index('id="stage-online"'):]
+    online = online[:online.find("<section", 1)] if "<section" in online[1:] else online
+    assert online.count('class="plotly-graph-div"') == 4  # Figs. 13 and 14, the map, the latency histogram
+    n = html.count('class="plotly-graph-div"')  # and those of the sections drawn from several artefacts (accuracy)
     dom = _run_chromium(tmp_path, "--dump-dom", report.resolve().as_uri()).stdout
     body = re.search(r"<body[^>]*>", dom)
     errors = re.search(r'<pre id="js-errors">(.*?)</pre>', dom, re.S)
