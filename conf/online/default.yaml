@@ -19,13 +19,13 @@ ball: false                 # a tennis ball comes to r(t_end) at t_h (validate.b
 figure_window_s: [-0.426, 0.094]   # planned curves of Figs. 13 / 14 around t_h (paper: 1.17 .. 1.69 s with t_h 1.596 s)
 figure_rate_hz: 100.0
 sweep:
-  enabled: false            # true: the bisections and the map below (each case a PyBullet run, ~4 s)
+  enabled: false            # true: the bisections and the map below (each case a PyBullet run: 5-40 s wall here, balance the slower)
   directions: [+x, -x, +z, -z]
   max_rate_m_s: 0.64        # the bisection's upper end (0.01 m/s units: at most 7 halvings)
   resolution_m_s: 0.01      # bisection to 0.01 m/s
   map: true                 # the success map over (delta r_x, delta r_z)
-  map_x_m_s: [-0.08, 0.16]  # around the feasible rates of the bisections (paper_cwc: +x 0.11, -x 0.03)
-  map_z_m_s: [-0.16, 0.16]  # (+z 0.08, -z 0.10 m/s)
+  map_x_m_s: [-0.08, 0.16]  # around the paper method's feasible rates (paper_cwc, measured 2026-12-21: +x 0.11, -x 0.04)
+  map_z_m_s: [-0.16, 0.16]  # (+z 0.06, -z 0.12 m/s; balance: +x 0.33, -x 0.23, +z 0.60, -z 0.30: map it with wider ranges)
   map_points: [9, 9]        # the issue asks for at least 9 x 9
   n_jobs: 2                 # joblib processes (each opens its own PyBullet clients)
   progress: true            # tqdm bar over the cases (stderr)
