@@ -89,21 +89,29 @@ def tasks_of(cases: list[Case], chunk: int) -> list[list[Case]]:
     return sorted(chunks, key=len, reverse=True)
 
 
-def run_task(conf: Any, urdf: str, support: SupportPolygon, library: PatternLibrary, cases: list[Case]) -> list[AccuracyRun]:
-    """One task in a worker: its pattern's world, then its runs."""
+def task_world(conf: Any, urdf: str, support: SupportPolygon, library: PatternLibrary, cases: list[Case]):
+    """The online world of a task's pattern (every case of a task picked the same one)."""
     torch.set_num_threads(conf.torch_threads)  # per job: joblib workers are reused
     sm = build_swing_model(conf.robot, urdf=urdf)
     pattern = library.patterns[cases[0][2].index]
     assert pattern.spline is not None  # select() picks usable patterns only
-    world = pattern_world(conf, sm, pattern.spline, sole_poses(support, sm), library.message.offline_preset)
+    return pattern_world(conf, sm, pattern.spline, sole_poses(support, sm), library.message.offline_preset)
+
+
+def run_task(conf: Any, urdf: str, support: SupportPolygon, library: PatternLibrary, cases: list[Case]) -> list[AccuracyRun]:
+    """One task in a worker: its pattern's world, then its runs."""
+    world = task_world(conf, urdf, support, library, cases)
     return [run_draw(world, library.grid, m, d, sel, conf.accuracy) for m, d, sel in cases]
 
 
 def _parallel(
     conf: Any, urdf: str, support: SupportPolygon, library: PatternLibrary, tasks: list[list[Case]]
 ) -> Iterator[list[AccuracyRun]]:
+    """The runs as they finish: one by one in this process (``accuracy.n_jobs`` 1 or one task), else task by task."""
     if conf.accuracy.n_jobs == 1 or len(tasks) == 1:
-        yield from (run_task(conf, urdf, support, library, t) for t in tasks)
+        for t in tasks:
+            world = task_world(conf, urdf, support, library, t)
+            yield from ([run_draw(world, library.grid, m, d, sel, conf.accuracy)] for m, d, sel in t)
         return
     yield from Parallel(n_jobs=conf.accuracy.n_jobs, return_as="generator_unordered")(
         delayed(run_task)(conf, urdf, support, library, t) for t in tasks
