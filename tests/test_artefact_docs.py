@@ -1,4 +1,4 @@
-"""docs/artefacts.md against the message dataclasses of the offline, validate and online stages.
+"""docs/artefacts.md against the message dataclasses of the offline, validate, online, patterns and accuracy stages.
 
 For each stage's ``CHANNELS``: the section ``### <stage>.mcap`` has one table row per channel, naming the channel's
 schema and every field of its dataclass; every dataclass nested in a channel's message (a field of dataclass type, or a
@@ -18,8 +18,8 @@ import pytest
 from swingopt.pipeline.messages import schema_name
 
 DOCS = Path(__file__).resolve().parents[1] / "docs" / "artefacts.md"
-STAGES = ("offline", "validate", "online")
-NO_FIELD_CHECK = {"/validate/support", "/offline/support"}
+STAGES = ("offline", "validate", "online", "patterns", "accuracy")
+NO_FIELD_CHECK = {"/validate/support", "/offline/support", "/patterns/support"}
 """Channels that reuse keypose's SupportPolygon: their rows say "as in keypose.mcap"."""
 
 
