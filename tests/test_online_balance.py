@@ -183,7 +183,7 @@ def test_clarabel_direct_and_cvxpy_give_the_same_step(ctx):
         assert out.status == other.status == "optimal"
         assert out.y is not None and other.y is not None
         # two interior-point solvers stop at their own ~1e-8 gaps: their steps agree to ~1e-6 of the step (measured up
-        # to 1.1e-6 on the bound-active coordinates), far below a wrong row (a dropped or flipped row moves it by > 1e-2)
+        # to 1.1e-6 on the bound-active coordinates); the equality and bound checks below are the tight ones
         assert np.abs(out.y - other.y).max() < 1e-5 * max(1.0, np.abs(out.y).max())
         assert np.abs(qp.eq_matrix @ out.y - qp.eq_rhs).max() < 1e-9
         assert (qp.ineq_matrix @ out.y >= qp.ineq_rhs - 1e-9).all() and (np.abs(out.y) <= qp.radius + 1e-9).all()
