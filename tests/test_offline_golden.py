@@ -2,7 +2,7 @@
 
 A change of the NLP (rows, their order, the start, the solver options) moves these figures; a change that only
 moves code must not. When a change moves them on purpose, say so in its commit and update the figures here.
-Recorded at commit 1a3d47d (IPOPT 3.14 via CasADi 3.8.2, SNOPT via drake 1.51.1).
+Recorded after commit 1a3d47d with the Eq. 12 rows built column by column (IPOPT 3.14 via CasADi 3.8.2, SNOPT via drake 1.51.1).
 """
 
 from __future__ import annotations
@@ -21,8 +21,8 @@ SMALL = ("offline.n_ctrl=11", "offline.grid_rate_hz=5", "offline.zmp=false", "of
          "offline.sole_band_rad=2e-3", "offline.refinements=1", "offline.max_sole_drift_m=5e-3", "offline.max_sole_drift_rad=1e-2")
 GOLDEN = {
     # offline.hull -> (objective of Eq. 9, t_h [s])
-    "control_points": (-11.37720291716656, 1.3278808088965037),
-    "bernstein": (-19.20118568299128, 1.453653195588541),
+    "control_points": (-11.377202924924935, 1.3278808088964607),
+    "bernstein": (-19.2011856820755, 1.4536531955885095),
 }
 
 

@@ -67,7 +67,11 @@ class _LinearFamily(Family, kind=LINEAR):
         """
         super().__init__(ctx.problem, JOINT_LIMIT_TOL)
         p = ctx.problem
-        matrix, part = points @ p.elim.null.numpy(), points @ p.elim.particular.numpy()  # (r, m-6), (r, K)
+        particular = p.elim.particular.numpy()
+        # (r, m-6), (r, K); the particular points one column at a time (matrix-vector, as the paper presets' rows
+        # were always built: a matrix-matrix product rounds differently in the last bit and IPOPT then takes another path)
+        matrix = points @ p.elim.null.numpy()
+        part = np.stack([points @ particular[:, k] for k in range(particular.shape[1])], axis=1)
         free = np.abs(matrix).max(1) > 1e-9 * np.maximum(np.abs(points).max(1), 1.0)
         rows, offs, labels = [], [], []
         for k, lo, hi in bounds:
