@@ -248,9 +248,9 @@ def test_duplicate_stage_gets_unique_anchor(tmp_path: Path) -> None:
     assert re.findall(r'<section class="stage" id="([^"]+)"', html) == ["stage-offline", "stage-offline-2"]
 
 
-def custom_patterns_section(art) -> Section:
-    """The renderer a fake ``patterns`` stage declares."""
-    return Section(art.stage, "Custom patterns", "<p>CUSTOM-BODY</p>")
+def custom_drills_section(art) -> Section:
+    """The renderer a fake ``drills`` stage (a name no installed stage has) declares."""
+    return Section(art.stage, "Custom drills", "<p>CUSTOM-BODY</p>")
 
 
 def test_registered_renderer_is_used(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
@@ -258,19 +258,19 @@ def test_registered_renderer_is_used(tmp_path: Path, monkeypatch: pytest.MonkeyP
     from swingopt.pipeline.registry import Registry, load_registry
     from swingopt.pipeline.stage import Stage
 
-    class PatternsStage(Stage):
-        name = "patterns"
-        report = f"{__name__}:custom_patterns_section"
+    class DrillsStage(Stage):
+        name = "drills"
+        report = f"{__name__}:custom_drills_section"
 
         def run(self, ctx, out) -> None:  # pragma: no cover - never run
             raise NotImplementedError
 
-    fake = Registry.of([*load_registry().stages.values(), PatternsStage])
+    fake = Registry.of([*load_registry().stages.values(), DrillsStage])
     monkeypatch.setattr(builder, "load_registry", lambda: fake)
-    write_plain_artefact(tmp_path / "patterns.mcap", "patterns")
+    write_plain_artefact(tmp_path / "drills.mcap", "drills")
     html = builder.build_report(tmp_path).read_text(encoding="utf-8")
-    sec = _section(html, "stage-patterns")
-    assert "CUSTOM-BODY" in sec and "Custom patterns" in sec and "No dedicated renderer" not in sec
+    sec = _section(html, "stage-drills")
+    assert "CUSTOM-BODY" in sec and "Custom drills" in sec and "No dedicated renderer" not in sec
     assert "Provenance" in sec  # the builder adds provenance to every section
 
 

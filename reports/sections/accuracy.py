@@ -25,6 +25,7 @@ import numpy as np
 import plotly.graph_objects as go
 from plotly.subplots import make_subplots
 
+from swingopt.pipeline.errors import ArtefactError
 from swingopt.reports.figures import TEMPLATE, figure_html
 from swingopt.reports.sections import Section
 from swingopt.reports.sections.generic import MALFORMED, esc, html_table, num
@@ -109,6 +110,9 @@ READERS: dict[str, dict[str, tuple[str, type, bool]]] = {
 }
 """Stage -> field of :class:`Inputs` -> (topic, message class, all messages)."""
 
+SECOND_HALF = ("online", "patterns", "accuracy")
+"""Stages whose artefact makes the report open with this section."""
+
 
 def read_inputs(artefacts: Sequence[Artefact]) -> Inputs:
     """The first artefact of each stage's messages (a malformed channel becomes a note)."""
@@ -121,7 +125,7 @@ def read_inputs(artefacts: Sequence[Artefact]) -> Inputs:
         for name, (topic, cls, many) in fields.items():
             try:
                 values[name] = tuple(_all(art, topic, cls)) if many else _one(art, topic, cls)
-            except MALFORMED as e:
+            except (*MALFORMED, ArtefactError) as e:  # another schema under the topic (an older or foreign file): a note
                 notes.append(f"{art.path.name}: channel {topic} does not follow its schema ({type(e).__name__}: {e}); left out")
     return Inputs(**values, notes=tuple(notes))
 
@@ -456,8 +460,9 @@ def figures(inp: Inputs) -> list[go.Figure]:
 
 
 def render_accuracy_report(artefacts: Sequence[Artefact]) -> Section | None:
-    """The accuracy report section, or None when the run has none of the artefacts it draws from."""
-    if not any(a.stage in READERS for a in artefacts):
+    """The accuracy report section, or None when the run has none of the paper's second half (online, patterns or
+    accuracy artefacts: a model / key-pose / offline / validate report keeps its per-stage sections only)."""
+    if not any(a.stage in SECOND_HALF for a in artefacts):
         return None
     inp = read_inputs(artefacts)
     body = html_table(["figure", "paper", "this project", "from"], paper_rows(inp), cls="data accuracy")
