@@ -40,6 +40,7 @@ def test_small_problem_reaches_its_golden_optimum(swing_model, keys, hull):
     problem = build_problem(swing_model, key_q, soles, off)
     x = solve(problem, off, logging.getLogger("golden")).x
     objective, hit_time = GOLDEN[hull]
-    assert problem.objective_value(x) == pytest.approx(objective, rel=1e-6)
-    assert x[-1] == pytest.approx(hit_time, rel=1e-6)
+    # 1e-4: the same code gives figures 1.4e-5 apart on two installs / machines (tests/test_offline_stage.py)
+    assert problem.objective_value(x) == pytest.approx(objective, rel=1e-4)
+    assert x[-1] == pytest.approx(hit_time, rel=1e-4)
 

@@ -46,10 +46,11 @@ SMALL = (
 )
 SPEED_AT_HIT_M_S = 10.36385391559522
 HIT_TIME_S = 1.2475508676425737
-"""The small problem's optimum (from commit 2e1f057 on). Before it (c598b84 .. 66030a5, the refactor into family
-objects included) 10.363710996197431 m/s at 1.2478125433484937 s. 2e1f057 (hull options, screening, starts) moved it
-by 1.4e-5: its Eq. 12 rows are bit-identical with the old ones and its CasADi callbacks are not the cause (both
-checked); the cause is not isolated yet."""
+"""The small problem's optimum; the refactor into family objects (c598b84 .. 66030a5) kept it bit for bit. It moved
+by 1.4e-5 (10.363710996197431 m/s at 1.2478125433484937 s before, on the install of 2026-12-15). Not the code: the
+offline stage, conf/offline and robots/ of 66030a5 give the new figures too in the install of 2026-12-21 (checked);
+the install or the machine moved them (numpy / scipy / torch are not pinned; this machine's BLAS also differs from
+CI's). Hence 1e-4, not 1e-6; the mutants of benchmarks/mutation_offline.py are the check that this still catches wrong rows."""
 LOG = logging.getLogger("test")
 
 
@@ -67,8 +68,8 @@ def small_run(tmp_path_factory) -> Path:
 def test_small_problem_gives_the_speed_of_before_the_refactor(small_run):
     """Issue 11 "same results": the NLP rows are bit-identical, so IPOPT and SNOPT take the same path."""
     summary = read_artefact(small_run / "offline.mcap").read_first(SUMMARY_TOPIC, OfflineSummary)
-    assert summary.speed_at_hit_m_s == pytest.approx(SPEED_AT_HIT_M_S, rel=1e-6)
-    assert summary.hit_time_s == pytest.approx(HIT_TIME_S, rel=1e-6)
+    assert summary.speed_at_hit_m_s == pytest.approx(SPEED_AT_HIT_M_S, rel=1e-4)
+    assert summary.hit_time_s == pytest.approx(HIT_TIME_S, rel=1e-4)
 
 
 @pytest.mark.slow
