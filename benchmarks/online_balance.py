@@ -1,6 +1,6 @@
 """Latency of the balance-aware online modification (stages/online/balance.py) beside the paper's method, per update.
 
-Run from the repository root: ``python benchmarks/online_balance.py --offline PATH [--period 0.065] [--backends clarabel,cvxpy]``.
+Run from the repository root: ``python benchmarks/online_balance.py --offline PATH [--period 0.065] [--backends daqp,clarabel,cvxpy]``.
 
 Emulates the updates of the Delta r cases (the target r(t_c) = r_0 + Delta r t_c, an update every Delta t from t = 0 to
 t_end = t_h - ``online.stop_before_hit_s``, the hook's order) on the plan of an offline artefact, without PyBullet:
@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import torch
+from threadpoolctl import threadpool_limits
 
 import swingopt.stages.online.balance as balance
 from swingopt.pipeline.artefacts import read_artefact
@@ -104,11 +105,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--offline", required=True, help="offline.mcap (offline=paper_cwc: the swing that executes in PyBullet)")
     p.add_argument("--period", type=float, default=0.065, help="Delta t [s]")
-    p.add_argument("--backends", default="clarabel,cvxpy", help="the balance method's QP backends to time")
+    p.add_argument("--backends", default="daqp,clarabel", help="the balance method's QP backends to time")
     p.add_argument("--cases", default=",".join(CASES), help="comma-separated case names of CASES")
     p.add_argument("overrides", nargs="*", help="config overrides (offline=paper_cwc is added)")
     args = p.parse_args(argv)
     torch.set_num_threads(1)
+    threadpool_limits(1)  # numpy's BLAS as well (what the pipeline does for config torch_threads: pipeline/cli.py)
     conf, _ = compose(["offline=paper_cwc", *args.overrides])
     art = read_artefact(args.offline, expected_stage="offline")
     sm = build_swing_model(conf.robot, urdf=art.attachments["robot.urdf"].decode())

@@ -35,6 +35,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import torch
+from threadpoolctl import threadpool_limits
 
 from swingopt.pipeline.artefacts import read_artefact
 from swingopt.pipeline.config import compose
@@ -157,6 +158,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("overrides", nargs="*", help="config overrides (offline=paper_cwc is added)")
     args = p.parse_args(argv)
     torch.set_num_threads(1)
+    threadpool_limits(1)  # numpy's BLAS as well (what the pipeline does for config torch_threads: pipeline/cli.py)
     modes = [m.strip() for m in args.reference.split(",") if m.strip()]
     sens = None
     for period in (float(x) for x in args.period.split(",")):

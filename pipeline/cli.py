@@ -38,6 +38,7 @@ from swingopt.pipeline.errors import EXIT_CODE, SwingoptError
 from swingopt.pipeline.registry import Registry, load_registry
 from swingopt.pipeline.rundir import RunDirLock, prepare_run_dir, remove_dead_tmp
 from swingopt.pipeline.runner import run_stages
+from swingopt.pipeline.threads import set_threads
 
 log = logging.getLogger("swingopt")
 
@@ -56,11 +57,9 @@ def run(cfg: DictConfig, run_dir: Path, registry: Registry | None = None) -> dic
     Raises:
         SwingoptError: bad input or a failed stage (nothing half-written).
     """
-    import torch  # deferred: `swingopt --help` and config errors answer without loading torch
-
     registry = load_registry() if registry is None else registry
     conf = validate(cfg, registry)
-    torch.set_num_threads(conf.torch_threads)  # per job: joblib workers are reused, so set it every time
+    set_threads(conf.torch_threads)  # per job: joblib workers are reused, so set it every time
     run_dir = prepare_run_dir(run_dir)
     with RunDirLock(run_dir):
         for stale in remove_dead_tmp(run_dir):

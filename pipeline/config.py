@@ -56,7 +56,7 @@ def _root_schema(registry: Registry) -> type:
     fields: list[tuple[str, Any, Any]] = [
         ("stages", list[str], choice(*names, many=True, doc="stages to run; the stages they need are added")),
         ("force", bool, flag("recompute stages even when their artefact is up to date")),
-        ("torch_threads", int, integer(ge=1, le=256, doc="torch intra-op threads per job")),
+        ("torch_threads", int, integer(ge=1, le=256, doc="torch intra-op and numpy BLAS threads per job")),
         ("inputs", inputs, field(default_factory=inputs)),
     ]
     fields += [(group, schema, section(schema)) for group, schema in registry.groups().items()]

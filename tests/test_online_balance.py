@@ -24,7 +24,8 @@ from swingopt.pipeline.artefacts import read_artefact
 from swingopt.robots.assembly import SWEET_SPOT_FRAME
 from swingopt.stages.keypose.messages import KeyPose, SupportPolygon
 from swingopt.stages.online.balance import BalanceModifier, balance_columns
-from swingopt.stages.online.balance_qp import ClarabelQP, CvxpyQP
+from swingopt.stages.online.balance_qp import ClarabelQP, CvxpyQP, DaqpQP, QPData
+from swingopt.stages.online.balance_task import speed_gradient
 from swingopt.stages.online.case import CaseSpec, load_world, run_case
 from swingopt.stages.online.modifier import ModifierContext, Target, make_modifier
 from swingopt.stages.online.plan import NORMAL_AXIS, load_plan
@@ -161,10 +162,10 @@ def test_a_task_the_rows_forbid_gets_the_closest_step_they_allow(ctx):
 
 
 class _Recorder:
-    """The real Clarabel backend, keeping the QPs it solved."""
+    """A real backend (Clarabel by default), keeping the QPs it solved."""
 
-    def __init__(self) -> None:
-        self.inner, self.seen = ClarabelQP(), []
+    def __init__(self, inner=None) -> None:
+        self.inner, self.seen = inner or ClarabelQP(), []
 
     def solve(self, qp):
         out = self.inner.solve(qp)
@@ -187,6 +188,51 @@ def test_clarabel_direct_and_cvxpy_give_the_same_step(ctx):
         assert np.abs(out.y - other.y).max() < 1e-5 * max(1.0, np.abs(out.y).max())
         assert np.abs(qp.eq_matrix @ out.y - qp.eq_rhs).max() < 1e-9
         assert (qp.ineq_matrix @ out.y >= qp.ineq_rhs - 1e-9).all() and (np.abs(out.y) <= qp.radius + 1e-9).all()
+
+
+def test_daqp_warm_or_cold_gives_clarabels_step(ctx):
+    """The default backend (DAQP, a dual active set) on the QPs of an update: its step is Clarabel's to 1e-5 of the step
+    (Clarabel stops at its own ~1e-8 gap: 1.5e-6 measured, as between Clarabel and cvxpy above), the same to 1e-9
+    from no working-set hint, from the rows that truly bind (Clarabel's multipliers) and from a wrong hint (every
+    other row), and its equalities hold to 1e-9."""
+    mod, plan = _fresh(ctx), ctx.plan
+    mod.qp = _Recorder(DaqpQP())
+    mod.update(0.9, Target(plan.hit_position + np.array([0.0, 0.0, -0.1]), plan.hit_normal))
+    binding = 0
+    for qp, out in mod.qp.seen:
+        peer = ClarabelQP().solve(qp)
+        assert out.status == peer.status == "optimal" and out.y is not None and peer.y is not None and peer.dual is not None
+        z = peer.dual[len(qp.eq_rhs):len(qp.eq_rhs) + len(qp.ineq_rhs)]
+        true_hint = z > 1e-6 * max(1.0, np.abs(z).max())
+        binding += int(true_hint.sum())
+        wrong = np.zeros(len(qp.ineq_rhs), bool)
+        wrong[::2] = True
+        scale = max(1.0, np.abs(peer.y).max())
+        assert np.abs(out.y - peer.y).max() < 1e-5 * scale
+        for hint in (None, true_hint, wrong):
+            got = DaqpQP().solve(QPData(qp.hessian, qp.linear, qp.eq_matrix, qp.eq_rhs, qp.ineq_matrix, qp.ineq_rhs, qp.radius, hint))
+            assert got.status == "optimal" and got.y is not None
+            assert np.abs(got.y - out.y).max() < 1e-9 * scale
+            assert np.abs(qp.eq_matrix @ got.y - qp.eq_rhs).max() < 1e-9
+            assert (qp.ineq_matrix @ got.y >= qp.ineq_rhs - 1e-9).all() and (np.abs(got.y) <= qp.radius + 1e-9).all()
+    assert binding > 0  # some rows bind, so the hint matters
+
+
+def test_the_speed_gradient_matches_central_differences(ctx):
+    """d v_n / d theta(t_h) of the task rows (closed form) against central differences of the chain's normal speed."""
+    mod, plan = _fresh(ctx), ctx.plan
+    task = mod.model.task
+    rng = np.random.default_rng(3)
+    theta = rng.uniform(-0.5, 0.5, task.chain.n_joints)
+    theta_dot = rng.uniform(-3.0, 3.0, task.chain.n_joints)
+    rows = task.rows(theta, theta_dot, plan.hit_position, plan.hit_normal)
+    h, eye = 1e-6, np.eye(len(theta))
+    fd = np.array([(task._speed(theta + h * e, theta_dot)[0] - task._speed(theta - h * e, theta_dot)[0]) / (2 * h) for e in eye])
+    assert np.abs(rows.speed_position - fd).max() < 1e-6 * max(1.0, np.abs(fd).max())
+    kin = task.chain.forward(theta, with_jacobian=True)
+    n = kin.rotation[:, NORMAL_AXIS]
+    zero = speed_gradient(kin.jacobian, n, np.zeros(3), np.zeros(3), np.zeros_like(theta))
+    assert not zero.any()  # at rest (no velocity, no base rate) the normal speed's gradient vanishes
 
 
 @pytest.mark.slow

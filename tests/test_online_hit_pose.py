@@ -182,6 +182,41 @@ def test_ik_warm_start_converges_in_few_iterations(hit):
     assert same.ok and same.iterations == 0 and not same.delta_theta.any() and np.array_equal(same.theta, prev)  # met: theta_h itself
 
 
+def test_the_first_order_prediction_starts_newton_a_step_closer(hit):
+    """predict() moves the last solution along the task's least-norm direction: the sweet spot's miss at the guess is
+    second order in the target's step (1.3e-4 m for 13 mm, a quarter of that for half the step), the solve from it
+    needs fewer iterations than from the last solution, and both reach the same optimum."""
+    km, q, _, idx, solver = hit
+    p0, n0 = _sweet_spot(km, q)
+    start = p0 + np.array([0.0, 0.0, -0.013])
+    first = solver.solve(q[idx], start, n0)
+    assert first.ok and first.task_jacobian is not None and first.task_jacobian.shape == (5, 8)
+    misses = []
+    for step in (0.013, 0.0065):
+        to = start + np.array([0.0, 0.0, -step])
+        misses.append(np.linalg.norm(solver.chain.forward(solver.predict(first, start, to)).position - to))
+    assert misses[0] < 0.02 * 0.013 and 3.0 < misses[0] / misses[1] < 5.0, misses
+    target = start + np.array([0.0, 0.0, -0.013])
+    guess = solver.predict(first, start, target)
+    cold = solver.solve(first.theta, target, n0, initial_guess=first.theta)
+    warm = solver.solve(first.theta, target, n0, initial_guess=guess)
+    assert cold.ok and warm.ok and warm.iterations < cold.iterations
+    assert np.abs(warm.theta - cold.theta).max() < 1e-8
+
+
+def test_a_solve_beyond_its_iteration_budget_is_not_converged(hit):
+    """online.ik_max_iterations: a target that needs more Newton steps than the budget ends not_converged (the plan is
+    then kept), inside the limits; the same target with the default budget is met."""
+    km, q, chain, idx, solver = hit
+    p0, n0 = _sweet_spot(km, q)
+    far = p0 + np.array([0.0, 0.0, -0.15])
+    tight = HitPoseSolver(chain, km.limits.lower[idx - 6], km.limits.upper[idx - 6], max_iterations=1)
+    res = tight.solve(q[idx], far, n0)
+    assert res.status == "not_converged" and not res.ok and res.iterations == 1
+    assert np.all(res.theta >= km.limits.lower[idx - 6]) and np.all(res.theta <= km.limits.upper[idx - 6])
+    assert solver.solve(q[idx], far, n0).ok
+
+
 def test_out_of_reach_target_is_a_status_not_an_exception(hit):
     km, q, chain, idx, solver = hit
     p0, n0 = _sweet_spot(km, q)

@@ -7,7 +7,9 @@ methods: [paper]            # paper: racket-arm IK (Eq. 16) + per-joint QP (Eqs.
 delta_r_m_s: [0.0, -0.2]    # the single case's [delta r_x, delta r_z] [m/s] (the paper's Figs. 11, 13, 14)
 update_period_s: 0.065      # delta t (paper: 0.065 s; 0.005 s is 200 Hz)
 stop_before_hit_s: 0.166    # t_h - t_end (paper: 1.596 - 1.43 s); t_end must lie in (0, t_h)
-qp_backend: clarabel        # clarabel (direct, ~3x faster, benchmarks/online_update.py) | cvxpy (DPP + Clarabel)
+ik_max_iterations: 4        # the paper method's IK budget per update: with the first-order warm start every IK that succeeded in
+                            # the paper_cwc sweep took <= 3 (benchmarks/online_update.py prints the histogram)
+qp_backend: daqp            # daqp (dense dual active set, ~0.03 ms a solve) | clarabel (direct, ~1.5 ms) | cvxpy (DPP + Clarabel)
 qp_batching: block          # block (one block-diagonal QP for the 8 arm joints) | per_joint
 reference_update: exact     # exact: the validate stage's build of each window (70-130 ms an update: the judge of every
                             # measurement) | first_order: exact joint targets and racket, first-order feed-forward / ZMP

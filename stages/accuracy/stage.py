@@ -19,13 +19,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import torch
 from joblib import Parallel, delayed
 from tqdm import tqdm
 
 from swingopt.pipeline.artefacts import ArtefactWriter, read_artefact
 from swingopt.pipeline.errors import ArtefactError, ConfigError
 from swingopt.pipeline.stage import StageContext
+from swingopt.pipeline.threads import set_threads
 from swingopt.robots.loader import build_swing_model
 from swingopt.stages.accuracy.analysis import method_accuracy
 from swingopt.stages.accuracy.case import run_draw
@@ -91,7 +91,7 @@ def tasks_of(cases: list[Case], chunk: int) -> list[list[Case]]:
 
 def task_world(conf: Any, urdf: str, support: SupportPolygon, library: PatternLibrary, cases: list[Case]):
     """The online world of a task's pattern (every case of a task picked the same one)."""
-    torch.set_num_threads(conf.torch_threads)  # per job: joblib workers are reused
+    set_threads(conf.torch_threads)  # torch and numpy's BLAS, per job: workers are reused
     sm = build_swing_model(conf.robot, urdf=urdf)
     pattern = library.patterns[cases[0][2].index]
     assert pattern.spline is not None  # select() picks usable patterns only

@@ -27,7 +27,11 @@ the same data:
   matrices, built once per active set and re-solved after ``update`` of the changed
   values (presolve off, structural zeros kept);
 * ``"cvxpy"``: a cvxpy problem per active set, compiled once with ``cp.Parameter`` s
-  (DPP) and re-solved with Clarabel.
+  (DPP) and re-solved with Clarabel;
+* ``"daqp"``: DAQP (Arnström et al., a dual active-set solver for small dense QPs), one
+  :class:`daqp.Model` workspace per active set, updated in place: the fastest of the three
+  (benchmarks/online_update.py), and its equalities hold to machine precision (they are
+  in its working set).
 
 Statuses (:attr:`ArmQPResult.status`): ``"optimal"`` (verified: Eq. 18 within
 :attr:`ArmTrajectoryQP.feasibility_tolerance` and Eq. 19 on the true limits),
@@ -54,7 +58,7 @@ __all__ = ["ArmQPResult", "ArmTrajectoryQP", "LocalBasis", "OnlineArmModifier", 
 QP_STATUSES = ("optimal", "infeasible", "inaccurate", "max_iterations", "solver_error")
 """Every value :attr:`ArmQPResult.status` takes."""
 
-QP_BACKENDS = ("clarabel", "cvxpy")
+QP_BACKENDS = ("daqp", "clarabel", "cvxpy")
 QP_BATCHING = ("block", "per_joint")
 
 _DOMAIN_RTOL = 1e-12
@@ -69,6 +73,16 @@ _CLARABEL_STATUS = {
     "MaxIterations": "max_iterations",
     "MaxTime": "max_iterations",
 }
+_DAQP_STATUS = {1: "optimal", 2: "optimal", -1: "infeasible", -4: "max_iterations"}
+"""DAQP exit flags (https://darnstrom.github.io/daqp/parameters): 1 optimal, 2 optimal with a soft constraint
+(none here), -1 primal infeasible, -4 iteration limit; every other flag is a ``solver_error``."""
+_DAQP_TEXT = {1: "optimal", 2: "soft optimal", -1: "infeasible", -2: "cycling", -3: "unbounded", -4: "iteration limit",
+              -5: "nonconvex", -6: "overdetermined initial working set"}
+_DAQP_SETTINGS = {"primal_tol": 1e-11, "iter_limit": 1000}
+_DAQP_MODELS = 4096
+"""DAQP workspaces kept (one per update time of a swing: 250 at 200 Hz; ~0.1 MB each)."""
+"""Eq. 19 to 1e-11 rad/s (the default 1e-6 would fail the result's 1e-9 check)."""
+
 _CVXPY_STATUS = {
     "optimal": "optimal",
     "optimal_inaccurate": "inaccurate",
@@ -126,6 +140,17 @@ class _Structure:
     rows: np.ndarray  # (r,) global indices i of the constrained difference points q_i
     diff: np.ndarray  # (r, k) Delta q = diff @ Delta p (Eq. 8 restricted to the active points)
     weights: np.ndarray  # (k,) diagonal of W
+
+
+@dataclass(frozen=True)
+class _TimeRows:
+    """What depends only on (t_c, t_h): the structure and the rows of Eq. 18 and of theta''(t_c) on the active points."""
+
+    structure: _Structure
+    eq_rows: np.ndarray  # (3, k): b(t_c), b'(t_c), b(t_h)
+    accel_row: np.ndarray  # (k,): b''(t_c)
+    active: np.ndarray  # (k,) the structure's active indices as an array
+    next_rows: np.ndarray  # (r,) the constrained rows' i + 1
 
 
 @dataclass(frozen=True)
@@ -211,7 +236,7 @@ class _ClarabelBackend:
         solver = clarabel.DefaultSolver(p, np.zeros(k * n_cols), a, b, cones, settings)
         return solver, a.data.copy(), eq_slots
 
-    def prepare(self, st: _Structure, n_cols: int) -> None:
+    def prepare(self, st: _Structure, n_cols: int, eq_rows: np.ndarray | None = None) -> None:
         key = (st.active, n_cols)
         if key not in self._solvers:
             self._solvers[key] = self._build(st, n_cols)
@@ -244,7 +269,7 @@ class _CvxpyBackend:
         self._settings = settings
         self._problems: dict[tuple, tuple] = {}
 
-    def prepare(self, st: _Structure, n_cols: int) -> None:
+    def prepare(self, st: _Structure, n_cols: int, eq_rows: np.ndarray | None = None) -> None:
         key = (st.active, n_cols)
         if key in self._problems:
             return
@@ -295,6 +320,68 @@ class _CvxpyBackend:
         return _Solved(value, status, f"cvxpy {text}", solve_time)
 
 
+class _DaqpBackend:
+    """DAQP: one :class:`daqp.Model` per (active set, joints, Eq. 18 rows), so that a solve only updates the bounds
+    (the rows depend on t_c alone: :meth:`ArmTrajectoryQP.prepare` builds those of a swing's update times); each
+    model warm-starts from its last working set. At most :data:`_DAQP_MODELS` are kept (the oldest go first)."""
+
+    name = "daqp"
+
+    def __init__(self, settings: dict) -> None:
+        import daqp  # only the backend that online.qp_backend picks imports its solver
+
+        self._daqp = daqp
+        self._settings = dict(_DAQP_SETTINGS)
+        self._models: dict[tuple, tuple] = {}
+
+    @staticmethod
+    def _matrix(st: _Structure, eq_rows: np.ndarray, n_cols: int) -> np.ndarray:
+        """The dense constraint matrix: per joint its 3 Eq. 18 rows, then its r difference rows (Eq. 19)."""
+        k, r = len(st.active), len(st.rows)
+        a = np.zeros((n_cols * (3 + r), n_cols * k))
+        for j in range(n_cols):
+            a[j * (3 + r):j * (3 + r) + 3, j * k:(j + 1) * k] = eq_rows
+            a[j * (3 + r) + 3:(j + 1) * (3 + r), j * k:(j + 1) * k] = st.diff
+        return a
+
+    def _model(self, st: _Structure, eq_rows: np.ndarray, n_cols: int):
+        key = (st.active, n_cols, eq_rows.tobytes())
+        model = self._models.get(key)
+        if model is None:
+            k, r = len(st.active), len(st.rows)
+            sense = np.zeros((n_cols, 3 + r), dtype=np.int32)
+            sense[:, :3] = 5  # equality
+            model = self._daqp.Model()
+            bounds = np.ones(sense.size)
+            model.setup(np.diag(np.tile(2.0 * st.weights, n_cols)), np.zeros(n_cols * k), self._matrix(st, eq_rows, n_cols),
+                        bounds, -bounds, sense.reshape(-1))
+            model.settings = self._settings
+            if len(self._models) >= _DAQP_MODELS:
+                del self._models[next(iter(self._models))]
+            self._models[key] = model
+        return model
+
+    def prepare(self, st: _Structure, n_cols: int, eq_rows: np.ndarray | None = None) -> None:
+        if eq_rows is not None:
+            self._model(st, eq_rows, n_cols)
+
+    def solve(self, data: _Data) -> _Solved:
+        st = data.structure
+        n_cols = data.eq_rhs.shape[1]
+        model = self._model(st, data.eq_rows, n_cols)
+        upper = np.concatenate((data.eq_rhs, data.upper)).T.reshape(-1)  # per joint: 3 equalities, then r rows
+        lower = np.concatenate((data.eq_rhs, data.lower)).T.reshape(-1)
+        model.update(bupper=upper, blower=lower)
+        x, _, flag, info = model.solve()
+        status = _DAQP_STATUS.get(int(flag), "solver_error")
+        out = np.asarray(x, dtype=np.float64).reshape(n_cols, len(st.active)).T if status == "optimal" else None
+        text = f"DAQP {_DAQP_TEXT.get(int(flag), 'error')} (exit flag {int(flag)}, {int(info['iterations'])} iterations)"
+        return _Solved(out, status, text, float(info["solve_time"]))
+
+
+_BACKENDS = {"daqp": _DaqpBackend, "clarabel": _ClarabelBackend, "cvxpy": _CvxpyBackend}
+
+
 class ArmTrajectoryQP:
     """The QP of Eqs. 17-19 for the racket-arm joints, set up once and re-solved online.
 
@@ -302,7 +389,7 @@ class ArmTrajectoryQP:
         spline: the swing's uniform B-spline (degree n, m control points, knot spacing h).
         velocity_limits: (n_joints,) |joint velocity| limits [rad/s]: theta'_max = -theta'_min
             of Eq. 19 for each arm joint.
-        backend: ``"clarabel"`` (direct) or ``"cvxpy"`` (DPP, Clarabel underneath).
+        backend: ``"daqp"`` (dense dual active set), ``"clarabel"`` (direct) or ``"cvxpy"`` (DPP, Clarabel underneath).
         batching: ``"block"`` (one block-diagonal QP for all joints) or ``"per_joint"``.
         bound_margin: the QP's velocity bounds are shrunk by this much [rad/s], so that the
             solver's tolerance cannot leave a difference point above the true limit.
@@ -344,7 +431,8 @@ class ArmTrajectoryQP:
         settings.update(solver_settings or {})
         self._basis = LocalBasis(spline)
         self._structures: dict[tuple[int, ...], _Structure] = {}
-        self._solver = _ClarabelBackend(settings) if backend == "clarabel" else _CvxpyBackend(settings)
+        self._time_rows: dict[tuple[float, float], _TimeRows] = {}
+        self._solver = _BACKENDS[backend](settings)
 
     @staticmethod
     def default_solver_settings() -> dict:
@@ -411,11 +499,34 @@ class ArmTrajectoryQP:
         cols = [self.n_joints, 1] if self.batching == "block" else [1]
         seen = set()
         for tc in current_times:
-            st = self._structure(*self._intervals(tc, th))
+            rows = self._rows(float(tc), th)
             for c in cols:
-                self._solver.prepare(st, c)
-            seen.add(st.active)
+                self._solver.prepare(rows.structure, c, rows.eq_rows)
+            seen.add(rows.structure.active)
         return len(seen)
+
+    def _rows(self, tc: float, th: float) -> _TimeRows:
+        """The structure and the Eq. 18 / acceleration rows of (t_c, t_h), built once per pair of times."""
+        key = (tc, th)
+        rows = self._time_rows.get(key)
+        if rows is None:
+            sc, sh = self._intervals(tc, th)
+            st = self._structure(sc, sh)
+            k, n1, lb = len(st.active), self.spline.degree + 1, self._basis
+            eq_rows = np.zeros((3, k))
+            for row, (t, s, order) in enumerate(((tc, sc, 0), (tc, sc, 1), (th, sh, 0))):
+                first = st.active.index(s)
+                eq_rows[row, first:first + n1] = lb.values(t, s, order)
+            accel_row = np.zeros(k)
+            first = st.active.index(sc)
+            accel_row[first:first + n1] = lb.values(tc, sc, 2)
+            for a in (eq_rows, accel_row):
+                a.setflags(write=False)
+            rows = _TimeRows(st, eq_rows, accel_row, np.asarray(st.active), st.rows + 1)
+            if len(self._time_rows) >= _DAQP_MODELS:
+                del self._time_rows[next(iter(self._time_rows))]
+            self._time_rows[key] = rows
+        return rows
 
     # ------------------------------------------------------------------ solve
     def solve(self, arm_ctrl, current_time: float, hit_time: float, delta_theta_h) -> ArmQPResult:
@@ -442,21 +553,13 @@ class ArmTrajectoryQP:
         delta = np.asarray(delta_theta_h, dtype=np.float64)
         if delta.shape != (nj,) or not np.all(np.isfinite(delta)):
             raise ValueError(f"delta_theta_h must be a finite ({nj},) array [rad], got {delta_theta_h!r}")
-        tc, th = float(current_time), float(hit_time)
-        sc, sh = self._intervals(tc, th)
-        st = self._structure(sc, sh)
+        tc, th = _finite(current_time, "current_time"), _finite(hit_time, "hit_time")
+        rows = self._rows(tc, th)
+        st, eq_rows, accel_row = rows.structure, rows.eq_rows, rows.accel_row
         k = len(st.active)
-        lb = self._basis
-        eq_rows = np.zeros((3, k))
-        for row, (t, s, order) in enumerate(((tc, sc, 0), (tc, sc, 1), (th, sh, 0))):
-            first = st.active.index(s)
-            eq_rows[row, first:first + self.spline.degree + 1] = lb.values(t, s, order)
-        accel_row = np.zeros(k)
-        first = st.active.index(sc)
-        accel_row[first:first + self.spline.degree + 1] = lb.values(tc, sc, 2)
 
         # current difference points q_i (Eq. 8) on the constrained rows, and Eq. 19's bounds on Delta q
-        q = (ctrl[st.rows + 1] - ctrl[st.rows]) / self.spline.spacing  # (r, J)
+        q = (ctrl[rows.next_rows] - ctrl[st.rows]) / self.spline.spacing  # (r, J)
         vmax = self.velocity_limits
         lower_true, upper_true = -vmax - q, vmax - q
         # a joint whose Delta theta_h is exactly 0 on a plan within its limits keeps Delta p = 0 exactly
@@ -464,15 +567,14 @@ class ArmTrajectoryQP:
         solve = np.flatnonzero(~keep)
         delta_p = np.zeros((k, nj))
         status, solver_status, solve_time, failed = "optimal", "no QP: Delta theta_h = 0", 0.0, ()
+        eq_rhs = np.zeros((3, nj))
+        eq_rhs[2] = delta
         if solve.size:
-            eq_rhs = np.zeros((3, nj))
-            eq_rhs[2] = delta
             data = _Data(st, eq_rows, eq_rhs, lower_true + self.bound_margin, upper_true - self.bound_margin)
             status, solver_status, solve_time, x, failed = self._solve(data, solve)
             if x is not None:
                 delta_p[:, solve] = x[:, solve]
-        eq_res = float(np.max(np.abs(eq_rows @ delta_p - np.vstack((np.zeros((2, nj)), delta[None]))))) \
-            if status != "infeasible" else math.nan
+        eq_res = float(np.abs(eq_rows @ delta_p - eq_rhs).max()) if status != "infeasible" else math.nan
         dq = st.diff @ delta_p
         violation = float(max(0.0, np.max(lower_true - dq), np.max(dq - upper_true)))
         tol = self.feasibility_tolerance
@@ -481,7 +583,7 @@ class ArmTrajectoryQP:
             solver_status += f" (check: Eq. 18 residual {eq_res:.3g}, Eq. 19 violation {violation:.3g})"
         full = np.zeros((m, nj))
         if status == "optimal":
-            full[list(st.active)] = delta_p
+            full[rows.active] = delta_p
         full.setflags(write=False)
         jump = accel_row @ delta_p if status == "optimal" else np.zeros(nj)
         jump.setflags(write=False)

@@ -23,7 +23,8 @@ Each update at t_c, for the target (r, n):
    threshold); every row after t_c is checked at the solution, the violated ones join and the QP is solved again
    (at most :data:`MAX_ROUNDS` solves: ``qp_rows_violated`` beyond), so no screened-out row ends violated in the
    linearised model;
-4. the QP (:mod:`.balance_qp`, Clarabel): min sum_j w_j |S (P_j + Delta P_j - P_j^0)|^2 (the whole modification of
+4. the QP (:mod:`.balance_qp`, DAQP by default: :data:`QP_BACKEND`):
+   min sum_j w_j |S (P_j + Delta P_j - P_j^0)|^2 (the whole modification of
    the control points active from t_c on, from the offline plan P^0: the plan stays near its linearisation;
    w_j: :data:`GROUP_WEIGHTS`), plus :data:`REGULARISATION` |y|^2, inside the trust region |y_i| <= :data:`TRUST_REGION`.
    When the task rows cannot be met, the QP with them as a penalty (:data:`TASK_PENALTY`) gives the closest step the
@@ -51,7 +52,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sparse
 import torch
 
 from swingopt.robots.description import builtin_robots, load_description, resolve_robot_dir
@@ -105,9 +105,11 @@ RELINEARISE_LATENCY_S: float | None = 0.25
 :meth:`BalanceModifier.run_background`) is used from the first update this long after it [s, swing time]; one at a
 time (None: the offline plan's linearisation throughout). On paper_cwc it turned +x 0.22 m/s from a self-collision
 of the left arm (LARM_LINK2-LARM_LINK5, 1.8 cm deeper than the offline linearisation predicted) into a success."""
-QP_BACKEND = "clarabel"
-"""``clarabel`` (direct; kept) or ``cvxpy`` (compiled once per row budget; 15 times the CPU time per update here,
-benchmarks/online_balance.py)."""
+QP_BACKEND = "daqp"
+"""``daqp`` (dense dual active set, warm-started with the rows that bound the last optimum; the default),
+``clarabel`` (direct, the peer the tests compare against; an infeasibility certificate for :attr:`last_blockers`) or
+``cvxpy`` (compiled once per row budget); ``python benchmarks/online_balance.py --backends daqp,clarabel,cvxpy``
+times them on the same updates."""
 
 
 def _groups(plan: SwingPlan) -> dict[str, tuple[str, ...]]:
@@ -184,6 +186,7 @@ class UpdateBasis:
         to_ctrl: (n_ctrl, f) N K: Delta P of one DoF.
         hessian: (n_cols f, n_cols f) the objective, block-diagonal: weight_j (N K)^T S (N K) + regularisation, S the
             control points active from t_c on.
+        hessian_inverse: its inverse (block by block).
         hit: (2, f) the rows of Delta theta(t_h), Delta theta'(t_h) of one DoF.
         pull: (n_cols f, n_cols n_free) the objective's linear term per unit of vec(Z - Z_0): weight_j (N K)^T S N.
         rows: the candidate rows.
@@ -194,6 +197,7 @@ class UpdateBasis:
     kernel: np.ndarray
     to_ctrl: np.ndarray
     hessian: np.ndarray
+    hessian_inverse: np.ndarray
     hit: np.ndarray
     pull: np.ndarray
     rows: CandidateRows
@@ -219,7 +223,8 @@ class BalanceModifier:
 
     Attributes:
         last_rounds: QP solves of the last update.
-        last_blockers: the rows with the largest multipliers of the last infeasible QP (label, weight).
+        last_blockers: the rows with the largest multipliers of Clarabel's infeasibility certificate of the last
+            infeasible QP (label, weight), computed when read (a diagnosis, off the update's path).
         background_times_s: wall times of the background re-linearisations [s].
         defer_background: False (default): :meth:`update` runs the background job itself before it returns (the hook
             of the online stage then times it with the update); True: the caller runs :meth:`run_background` after
@@ -244,7 +249,8 @@ class BalanceModifier:
         self._task_scale = np.r_[np.full(3, 1.0 / on.hit_tolerance_m), np.full(2, 1.0 / np.radians(on.normal_tolerance_deg))]
         self.qp = BACKENDS[QP_BACKEND]()
         self.last_rounds = 0
-        self.last_blockers: list[tuple[str, float]] = []
+        self._infeasible: tuple[QPData, UpdateBasis, np.ndarray] | None = None  # the last infeasible QP and its rows
+        self._last_qp: tuple[QPData, np.ndarray] | None = None
         self._last_active = np.zeros(self.model.rows.n_ids, bool)  # by row id: active at the last optimum
         self._samples = self.model.rows.samples  # the per-sample rows' linearisation in use
         self._pending: tuple[float, SampleRows] | None = None  # a linearisation at a recent plan and when it is ready
@@ -293,7 +299,8 @@ class BalanceModifier:
         rows = CandidateRows(lr, tc, kernel)
         screen = np.array([SCREEN.get(str(f), 0.0) for f in rows.family])
         headroom = np.array([HEADROOM.get(str(f), 0.0) for f in rows.family])
-        return UpdateBasis(tc, kernel, to_ctrl, np.kron(np.diag(self._weights), block), hit, pull, rows, screen, headroom)
+        return UpdateBasis(tc, kernel, to_ctrl, np.kron(np.diag(self._weights), block), np.kron(np.diag(1.0 / self._weights),
+                           np.linalg.inv(block)), hit, pull, rows, screen, headroom)
 
     def prepare(self, update_times: Sequence[float]) -> None:
         """The update bases of every update time before t_h, and one solve on a copy (first calls are slow)."""
@@ -374,11 +381,14 @@ class BalanceModifier:
         active = self._first_rows(ub, value, need, exact)
         sol = QPSolution("infeasible", "not run: the last update met its task only in part", None, 0, 0.0)
         if not self._soft_first:
-            sol, y = self._rounds(ub, need, active.copy(), exact)
+            tried = active.copy()  # the exact rounds add the rows their iterates violate: the soft QP starts with them
+            sol, y = self._rounds(ub, need, tried, exact)
             if sol.status != "infeasible":
                 self._soft_first = False
                 return StepOutcome(sol, y, True)
-            self.last_blockers = self._blockers(sol, ub, np.flatnonzero(active))
+            if self._last_qp is not None:
+                self._infeasible = (self._last_qp[0], ub, self._last_qp[1])
+            active = tried
         w = TASK_PENALTY * self._task_scale[:, None] ** 2
         soft = QPData(ub.hessian + eq.T @ (w * eq), exact.linear - eq.T @ (w[:, 0] * eq_rhs), eq[:0], eq_rhs[:0], exact.ineq_matrix,
                       exact.ineq_rhs, TRUST_REGION)
@@ -391,7 +401,7 @@ class BalanceModifier:
         active at the previous update's optimum and those the task's own step (the optimum with no row) violates."""
         if not WORKING_SET:
             return value <= ub.screen
-        h_e, h_c = np.linalg.solve(qp.hessian, qp.eq_matrix.T), np.linalg.solve(qp.hessian, qp.linear)
+        h_e, h_c = ub.hessian_inverse @ qp.eq_matrix.T, ub.hessian_inverse @ qp.linear  # qp.hessian is ub.hessian
         lam = np.linalg.solve(qp.eq_matrix @ h_e, qp.eq_rhs + qp.eq_matrix @ h_c)
         y = h_e @ lam - h_c
         active = ub.rows.change(self._step(ub, y), self._samples) < need - CHECK_TOLERANCE
@@ -404,41 +414,62 @@ class BalanceModifier:
     def _rounds(self, ub: UpdateBasis, need: np.ndarray, active: np.ndarray, base: QPData) -> tuple[QPSolution, np.ndarray | None]:
         """Solve ``base`` with the active rows, add the rows the solution violates, again (at most :data:`MAX_ROUNDS`)."""
         sol = QPSolution("solver_error", "not run", None, 0, 0.0)
+        hint = self._last_active[ub.rows.ids]  # the rows likely to bind: a warm start for an active-set backend
+        box: np.ndarray | None = None  # the trust-region bounds that bound the last round's optimum
         for _ in range(MAX_ROUNDS):
             self.last_rounds += 1
             sel = np.flatnonzero(active)
             a = ub.rows.matrix(sel, self._samples)
-            movable = np.flatnonzero(abs(a).max(1).toarray().ravel() > MOVABLE) if a.shape[0] else np.zeros(0, int)
-            qp = QPData(base.hessian, base.linear, base.eq_matrix, base.eq_rhs, sparse.vstack([a[movable], base.ineq_matrix], format="csr"),
-                        np.r_[need[sel[movable]], base.ineq_rhs], base.radius)
+            movable = np.flatnonzero(np.abs(a).max(1) > MOVABLE) if a.shape[0] else np.zeros(0, int)
+            rows = sel[movable]
+            qp = QPData(base.hessian, base.linear, base.eq_matrix, base.eq_rhs, np.vstack([a[movable], base.ineq_matrix]),
+                        np.r_[need[rows], base.ineq_rhs], base.radius, np.r_[hint[rows], np.zeros(len(base.ineq_rhs), bool)], box)
             sol = self.qp.solve(qp)
+            self._last_qp = (qp, rows)
             if sol.status != "optimal" or sol.y is None:
                 return sol, None
             violated = (ub.rows.change(self._step(ub, sol.y), self._samples) < need - CHECK_TOLERANCE) & ~active
             if not violated.any():
-                self._remember(sol, ub, sel[movable], len(qp.eq_rhs))
+                self._remember(sol, ub, rows, len(qp.eq_rhs))
                 return sol, sol.y
             active |= violated
+            hint = np.zeros_like(hint)
+            hint[rows[self._binding(sol, len(rows), len(qp.eq_rhs))]] = True
+            if sol.dual is not None:
+                upper, lower = np.split(sol.dual[len(qp.eq_rhs) + len(qp.ineq_rhs):], 2)
+                box = np.sign(upper - lower).astype(int) * (np.maximum(upper, lower) > 1e-12)
         return QPSolution("rows_violated", sol.solver_status, None, sol.iterations, sol.solve_time_s), None
 
     def _remember(self, sol: QPSolution, ub: UpdateBasis, rows: np.ndarray, n_eq: int) -> None:
         """Keep the ids of the rows active at this optimum (positive multipliers) for the next update's first QP."""
         if sol.dual is None:
             return
-        z = sol.dual[n_eq:n_eq + len(rows)]
         self._last_active = np.zeros_like(self._last_active)
-        self._last_active[ub.rows.ids[rows[z > 1e-8 * max(1.0, float(np.abs(z).max(initial=0.0)))]]] = True
+        self._last_active[ub.rows.ids[rows[self._binding(sol, len(rows), n_eq)]]] = True
 
-    def _blockers(self, sol: QPSolution, ub: UpdateBasis, rows: np.ndarray, top: int = 12) -> list[tuple[str, float]]:
-        """The rows with the largest multipliers of an infeasible QP (its certificate): what blocks the step."""
+    @staticmethod
+    def _binding(sol: QPSolution, n_rows: int, n_eq: int) -> np.ndarray:
+        """(n_rows,) bool: the screened rows with a positive multiplier at ``sol`` (all False without multipliers)."""
+        if sol.dual is None:
+            return np.zeros(n_rows, bool)
+        z = sol.dual[n_eq:n_eq + n_rows]
+        return z > 1e-8 * max(1.0, float(np.abs(z).max(initial=0.0)))
+
+    @property
+    def last_blockers(self) -> list[tuple[str, float]]:
+        """See the class docstring: the 12 rows with the largest multipliers of the certificate."""
+        if self._infeasible is None:
+            return []
+        qp, ub, rows = self._infeasible
+        sol = BACKENDS["clarabel"]().solve(qp)
         if sol.dual is None:
             return []
         names = ["task: sweet spot x", "task: sweet spot y", "task: sweet spot z", "task: normal t1", "task: normal t2"]
         names += ub.rows.labels(rows) + ["speed at t_h"] * int(self.model.speed0 > 0.0)
         w = np.abs(sol.dual[:len(names)])
-        return [(names[i], float(w[i])) for i in np.argsort(-w)[:top]]
+        return [(names[i], float(w[i])) for i in np.argsort(-w)[:12]]
 
-    def _task_rows(self, ub: UpdateBasis, task: TaskRows) -> tuple[np.ndarray, np.ndarray, sparse.csr_matrix, np.ndarray]:
+    def _task_rows(self, ub: UpdateBasis, task: TaskRows) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """E y = e (the sweet spot and the normal) and the speed row g y >= g_0 in the reduced coordinates (none when
         the unmodified plan's racket does not move forward at t_h)."""
         n_cols, f = len(self._columns), ub.kernel.shape[1]
@@ -449,7 +480,7 @@ class BalanceModifier:
             speed[c] = task.speed_position[i] * ub.hit[0] + task.speed_velocity[i] * ub.hit[1]
         floor = SPEED_FLOOR * self.model.speed0
         keep = slice(0, 1 if self.model.speed0 > 0.0 else 0)
-        return (eq.reshape(5, -1), -task.residual, sparse.csr_matrix(speed.reshape(1, -1)[keep]),
+        return (eq.reshape(5, -1), -task.residual, speed.reshape(1, -1)[keep],
                 np.array([min(task.speed, floor) - task.speed])[keep])
 
     def planned(self) -> HitState:

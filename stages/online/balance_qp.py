@@ -1,4 +1,4 @@
-"""One QP of the balance-aware modification, solved by Clarabel directly or by cvxpy + Clarabel (compiled once).
+"""One QP of the balance-aware modification, solved by DAQP, by Clarabel directly or by cvxpy + Clarabel (compiled once).
 
     min  1/2 y^T H y + c^T y
     s.t. E y = e                      (the task rows: sweet spot and face normal at t_h)
@@ -8,8 +8,10 @@
 y are the reduced coordinates of :mod:`.balance` (f per DoF). Statuses (:data:`QP_STATUSES`): ``optimal``,
 ``infeasible``, ``inaccurate`` (reduced accuracy), ``max_iterations``, ``solver_error``.
 
-Backends (``benchmarks/online_balance.py`` measures both on the same QPs):
+Backends (``benchmarks/online_balance.py`` measures them on the same QPs):
 
+* :class:`DaqpQP` (the default): DAQP's dual active set on the dense QP, warm-started from :attr:`QPData.ineq_hint` /
+  :attr:`QPData.box_hint` (the rows and bounds that bound the last optimum);
 * :class:`ClarabelQP`: :class:`clarabel.DefaultSolver` with scipy CSC matrices, built per solve (the screened rows
   change from update to update, and so does the sparsity);
 * :class:`CvxpyQP`: one DPP problem per (f, row budget) with ``cp.Parameter`` s for every matrix, compiled once
@@ -47,17 +49,22 @@ class QPData:
         hessian: (n, n) H (positive definite).
         linear: (n,) c.
         eq_matrix, eq_rhs: (n_eq, n) E, (n_eq,) e (n_eq may be 0).
-        ineq_matrix, ineq_rhs: (n_in, n) G (scipy sparse), (n_in,) g.
+        ineq_matrix, ineq_rhs: (n_in, n) G (dense), (n_in,) g.
         radius: the trust region's half width on every y_i.
+        ineq_hint: (n_in,) bool, the rows of G likely to bind (e.g. those that bound the last update's optimum): a
+            warm start for :class:`DaqpQP` (the other backends ignore it; it never changes the optimum).
+        box_hint: (n,) int, +1 / -1 where y_i likely ends at +radius / -radius (the same kind of warm start).
     """
 
     hessian: np.ndarray
     linear: np.ndarray
     eq_matrix: np.ndarray
     eq_rhs: np.ndarray
-    ineq_matrix: sparse.spmatrix
+    ineq_matrix: np.ndarray
     ineq_rhs: np.ndarray
     radius: float | None
+    ineq_hint: np.ndarray | None = None
+    box_hint: np.ndarray | None = None
 
     @property
     def n(self) -> int:
@@ -108,7 +115,7 @@ class ClarabelQP:
     def solve(self, qp: QPData) -> QPSolution:
         n = qp.n
         box = [] if qp.radius is None else [identity_rows(n, 1.0), identity_rows(n, -1.0)]
-        a = stack_rows([sparse.csr_matrix(qp.eq_matrix), -qp.ineq_matrix, *box], n)
+        a = stack_rows([sparse.csr_matrix(qp.eq_matrix), sparse.csr_matrix(-qp.ineq_matrix), *box], n)
         b = np.concatenate([qp.eq_rhs, -qp.ineq_rhs, np.full(n * len(box), qp.radius or 0.0)])
         cones = [clarabel.ZeroConeT(len(qp.eq_rhs)), clarabel.NonnegativeConeT(len(qp.ineq_rhs) + len(box) * n)]
         upper = np.triu(qp.hessian)
@@ -173,7 +180,7 @@ class CvxpyQP:
         if e_mat is not None:
             e_mat.value, e_rhs.value = qp.eq_matrix, qp.eq_rhs
         g = np.zeros((size, qp.n))
-        g[:rows] = qp.ineq_matrix.toarray()
+        g[:rows] = qp.ineq_matrix
         h = -np.ones(size)
         h[:rows] = qp.ineq_rhs
         g_mat.value, g_rhs.value, radius.value = g, h, qp.radius
@@ -189,5 +196,62 @@ class CvxpyQP:
         return QPSolution(status, f"cvxpy {text}", value, its, time.perf_counter() - t0)
 
 
-BACKENDS = {"clarabel": ClarabelQP, "cvxpy": CvxpyQP}
+_DAQP_STATUS = {1: "optimal", 2: "optimal", -1: "infeasible", -4: "max_iterations"}
+_DAQP_SETTINGS = {"primal_tol": 1e-9, "iter_limit": 2000}
+_ACTIVE, _ACTIVE_AT_LOWER = 1, 3
+"""DAQP's sense flags ACTIVE (1) and ACTIVE | LOWER (2): a row in the starting working set at its upper / lower bound."""
+"""The rows to 1e-9, as Clarabel's ``tol_feas`` in :data:`SETTINGS`."""
+
+
+class DaqpQP:
+    """DAQP (a dual active-set solver for dense QPs, in C) called directly, the QP given densely: its cost grows with
+    the rows that become active, not with the rows it is given, and its equalities hold to machine precision.
+
+    The multipliers in :attr:`QPSolution.dual` follow :class:`ClarabelQP`'s rows [E; G; I; -I], each >= 0 where its
+    row binds (DAQP's own sign says which bound binds)."""
+
+    name = "daqp"
+
+    def __init__(self) -> None:
+        import daqp  # the C extension, only when this backend is picked
+
+        self._daqp = daqp
+
+    def prepare(self, n: int, n_eq: int, rows: int) -> None:
+        """Nothing to compile (the rows differ from solve to solve)."""
+
+    def solve(self, qp: QPData) -> QPSolution:
+        n, n_eq, n_in = qp.n, len(qp.eq_rhs), len(qp.ineq_rhs)
+        a = np.vstack([qp.eq_matrix, qp.ineq_matrix])
+        radius = np.inf if qp.radius is None else qp.radius
+        upper = np.concatenate([np.full(n, radius), qp.eq_rhs, np.full(n_in, np.inf)])
+        lower = np.concatenate([np.full(n, -radius), qp.eq_rhs, qp.ineq_rhs])
+        sense = np.zeros(n + n_eq + n_in, dtype=np.int32)
+        sense[n:n + n_eq] = 5  # equality
+        t0 = time.perf_counter()
+        try:
+            hinted = (qp.ineq_hint is not None and qp.ineq_hint.any()) or (qp.box_hint is not None and qp.box_hint.any())
+            if hinted:
+                warm = sense.copy()
+                if qp.ineq_hint is not None:
+                    warm[n + n_eq:][qp.ineq_hint] = _ACTIVE_AT_LOWER  # G y >= g binds at its lower bound
+                if qp.box_hint is not None:
+                    warm[:n][qp.box_hint > 0] = _ACTIVE
+                    warm[:n][qp.box_hint < 0] = _ACTIVE_AT_LOWER
+                x, _, flag, info = self._daqp.solve(qp.hessian, qp.linear, a, upper, lower, warm, **_DAQP_SETTINGS)
+                if int(flag) < 0:  # a hint that does not hold (e.g. dependent rows): from scratch
+                    x, _, flag, info = self._daqp.solve(qp.hessian, qp.linear, a, upper, lower, sense, **_DAQP_SETTINGS)
+            else:
+                x, _, flag, info = self._daqp.solve(qp.hessian, qp.linear, a, upper, lower, sense, **_DAQP_SETTINGS)
+        except Exception as exc:  # a solver failure is a status, never an exception
+            return QPSolution("solver_error", f"daqp: {exc}", None, 0, time.perf_counter() - t0)
+        status = _DAQP_STATUS.get(int(flag), "solver_error")
+        lam = np.asarray(info["lam"], np.float64)
+        box = lam[:n]
+        dual = np.concatenate([lam[n:n + n_eq], -lam[n + n_eq:], np.maximum(box, 0.0), np.maximum(-box, 0.0)])
+        y = np.asarray(x, np.float64) if status == "optimal" else None
+        return QPSolution(status, f"DAQP exit flag {int(flag)}", y, int(info["iterations"]), time.perf_counter() - t0, dual)
+
+
+BACKENDS = {"daqp": DaqpQP, "clarabel": ClarabelQP, "cvxpy": CvxpyQP}
 """QP backends by name."""

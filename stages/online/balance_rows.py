@@ -33,7 +33,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import scipy.sparse as sparse
 import torch
 
 from swingopt.robots.loader import SwingModel
@@ -320,26 +319,32 @@ class CandidateRows:
             parts.append(np.stack([-c, c]).reshape(-1))
         return np.concatenate(parts)
 
-    def matrix(self, selected: np.ndarray, samples: SampleRows) -> sparse.csr_matrix:
-        """The rows ``selected`` (sorted indices into the candidates) in the reduced coordinates y (n_cols f): row a of
-        a candidate is its change a y for the step y (the limit rows: f entries each)."""
+    def matrix(self, selected: np.ndarray, samples: SampleRows) -> np.ndarray:
+        """The rows ``selected`` (sorted indices into the candidates) in the reduced coordinates y (n_cols f), dense
+        (len(selected), n_cols f): row a of a candidate is its change a y for the step y (the limit rows: f entries
+        each)."""
         n_cols, f = len(self.rows.columns), self.kernel.shape[1]
-        width = n_cols * f
         sel = np.asarray(selected, int)
-        dense = sel[sel < self._n_samples]
-        jac = (samples.jacobian[self.first + dense].reshape(len(dense), n_cols, self.kernel.shape[0]) @ self.kernel).reshape(-1)
-        data, cols, counts = [jac], [np.tile(np.arange(width), len(dense))], [np.full(len(dense), width)]
+        out = np.zeros((len(sel), n_cols * f))
+        dense = sel < self._n_samples
+        n_dense = int(dense.sum())
+        if n_dense:
+            jac = samples.jacobian[self.first + sel[dense]].reshape(n_dense, n_cols, self.kernel.shape[0]) @ self.kernel
+            out[dense] = jac.reshape(n_dense, -1)
         start = self._n_samples
         for red, p in zip(self.reduced_limits, self.pieces):
             stop = start + 2 * n_cols * len(p)
-            side, rest = np.divmod(sel[(sel >= start) & (sel < stop)] - start, n_cols * len(p))
+            at = np.flatnonzero((sel >= start) & (sel < stop))
+            if not len(at):
+                start = stop
+                continue
+            side, rest = np.divmod(sel[at] - start, n_cols * len(p))
             col, piece = np.divmod(rest, len(p))
-            data.append((np.where(side == 0, -1.0, 1.0)[:, None] * red[piece]).reshape(-1))
-            cols.append((col[:, None] * f + np.arange(f)[None, :]).reshape(-1))
-            counts.append(np.full(len(side), f))
+            block = out[at].reshape(len(at), n_cols, f)
+            block[np.arange(len(at)), col] = np.where(side == 0, -1.0, 1.0)[:, None] * red[piece]
+            out[at] = block.reshape(len(at), -1)
             start = stop
-        indptr = np.r_[0, np.cumsum(np.concatenate(counts))]
-        return sparse.csr_matrix((np.concatenate(data), np.concatenate(cols), indptr), shape=(len(sel), width))
+        return out
 
     def labels(self, selected: np.ndarray) -> list[str]:
         """What each of the rows ``selected`` bounds."""

@@ -17,7 +17,7 @@ METHODS = ("paper", "balance")
 """Modification methods (:mod:`swingopt.stages.online.modifier`): the paper's racket-arm QP, the balance-aware QP."""
 DIRECTIONS = ("+x", "-x", "+z", "-z")
 """Directions of the bisection on the hitting plane (world x and z)."""
-QP_BACKENDS = ("clarabel", "cvxpy")
+QP_BACKENDS = ("daqp", "clarabel", "cvxpy")
 QP_BATCHING = ("block", "per_joint")
 REFERENCE_UPDATES = ("first_order", "exact")
 """How an update puts the new plan's samples into the run (:mod:`swingopt.stages.online.linear`)."""
@@ -61,7 +61,10 @@ class OnlineConf:
                                        doc="the single case's target drift [Delta r_x, Delta r_z] on the hitting plane [m/s]")
     update_period_s: float = number(gt=0.0, le=1.0, doc="Delta t between updates [s] (paper: 0.065)")
     stop_before_hit_s: float = number(gt=0.0, le=10.0, doc="t_h - t_end: the last update this long before t_h [s] (paper: 0.166)")
-    qp_backend: str = choice(*QP_BACKENDS, doc="the per-joint QP's solver: Clarabel direct or cvxpy (DPP) + Clarabel")
+    ik_max_iterations: int = integer(ge=1, le=1000, doc="the hitting-pose IK's Newton iterations per update (its real-time "
+                                     "budget: a solve that needs more ends ik_not_converged and the plan is kept)")
+    qp_backend: str = choice(*QP_BACKENDS, doc="the per-joint QP's solver: DAQP (dense dual active set), Clarabel direct, "
+                             "or cvxpy (DPP) + Clarabel")
     qp_batching: str = choice(*QP_BATCHING, doc="the arm joints' QPs stacked block-diagonally or solved one by one")
     reference_update: str = choice(*REFERENCE_UPDATES, doc="first_order: exact joint targets and racket, first-order "
                                    "feed-forward and ZMP (~0.3 ms); exact: the validate builder's window (70-130 ms)")

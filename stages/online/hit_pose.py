@@ -33,8 +33,8 @@ Statuses (:attr:`HitPoseResult.status`):
 
 * ``"ok"``: residuals below tolerance, posture stationary, limits held;
 * ``"joint_limit"``: the target is not reachable within the limits but is reachable
-  when they are ignored (the same solve, limits off, converges; only tried when a
-  limit was held);
+  when they are ignored (the same solve, limits off, converges; only tried when the
+  search stalled with a limit held: a solve that ran out of iterations is ``not_converged``);
 * ``"out_of_reach"``: the target is farther from the first joint than the stretched
   chain (:attr:`ArmChain.reach_m`; found without iterating), or the residual stalls
   above tolerance (the SQP steps stop halving it, then the damped task steps stop
@@ -61,7 +61,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.linalg.lapack import dgesv, dpotrf
 
-from swingopt.stages.online.arm_chain import ArmChain
+from swingopt.stages.online.arm_chain import ArmChain, ArmKinematics
 
 __all__ = ["HIT_POSE_STATUSES", "HitPoseResult", "HitPoseSolver", "NEWTON_REGION"]
 
@@ -76,6 +76,8 @@ by the curvature of the task (the Maratos effect)."""
 _NOTHING = np.empty((0, 0))
 _NOTHING.setflags(write=False)
 
+_CACHED_KINEMATICS = 4
+"""Forward kinematics kept by :meth:`HitPoseSolver._forward`."""
 _STALL_MU = 1e8
 """Levenberg-Marquardt damping above which no step lowers ``||r||``: the residual is stationary."""
 _MU_START, _MU_MIN = 1e-6, 1e-12
@@ -104,6 +106,8 @@ class HitPoseResult:
         iterations: Newton iterations used (all phases).
         solve_time_s: wall time of the call [s].
         limited_joints: names of the joints held at a position limit in ``theta``.
+        task_jacobian: (5, n_joints) d[position; t_1 . n; t_2 . n] / d theta at the last iterate that had one (within
+            ``step_tolerance_rad`` of ``theta``), for :meth:`HitPoseSolver.predict`; None when no iteration ran.
     """
 
     status: str
@@ -114,6 +118,7 @@ class HitPoseResult:
     iterations: int
     solve_time_s: float
     limited_joints: tuple[str, ...] = ()
+    task_jacobian: np.ndarray | None = None
 
     @property
     def ok(self) -> bool:
@@ -141,6 +146,7 @@ class _Outcome:
     stalled: bool
     iterations: int
     held: np.ndarray  # (n,) int8: -1 at lower, +1 at upper, 0 free
+    jacobian: np.ndarray | None = None  # the last task Jacobian (the polished iterate has none: its predecessor's)
 
 
 @dataclass
@@ -221,6 +227,8 @@ class HitPoseSolver:
         self._pair_max = np.maximum.outer(order, order)
         self._kkt_regularisation = -1e-14 * np.eye(5)
         self._eye = [np.eye(k) for k in range(n + 1)]
+        self._kinematics: dict[bytes, ArmKinematics] = {}  # the last few forward kinematics, by theta's bytes
+        self._index = {name: i for i, name in enumerate(chain.joint_names)}
 
     # ------------------------------------------------------------------ public
     def solve(self, hit_pose, target_position, target_normal, initial_guess=None) -> HitPoseResult:
@@ -276,7 +284,7 @@ class HitPoseSolver:
             status = "ok"
         else:
             status = "out_of_reach" if out.stalled else "not_converged"
-            if np.any(out.held != 0):  # would the target be met without the limits?
+            if out.stalled and np.any(out.held != 0):  # would the target be met without the limits?
                 free = self._newton(ref, start, point, normal, tangents, limits=False)
                 iterations += free.iterations
                 if free.converged:
@@ -287,16 +295,60 @@ class HitPoseSolver:
         delta = theta - ref
         delta.setflags(write=False)
         limited = tuple(self.chain.joint_names[i] for i in np.flatnonzero(out.held))
+        jac = out.jacobian if out.jacobian is not None else s.jacobian
         return HitPoseResult(status, theta, delta, s.position_error, s.normal_angle, iterations,
-                             time.perf_counter() - t0, limited)
+                             time.perf_counter() - t0, limited, jac if jac.size else None)
+
+    def predict(self, previous: HitPoseResult, previous_position, target_position) -> np.ndarray:
+        """A warm start for the next target: ``previous.theta`` moved by the least-norm joint change that moves the
+        sweet spot by ``target_position - previous_position`` [m] and keeps the face normal, to first order (from
+        ``previous.task_jacobian``), within the limits; the joints ``previous`` held at a limit stay there. When the
+        plan's hitting pose is ``previous.theta`` (after an applied update) this is the next solution to first order,
+        so Newton starts a step closer (benchmarks/online_update.py: the IK's iterations).
+
+        Args:
+            previous: an ``"ok"`` result.
+            previous_position: (3,) the target it met [m].
+            target_position: (3,) the next target [m].
+
+        Returns:
+            (n_joints,) the warm start [rad]; ``previous.theta`` itself when it has no Jacobian.
+        """
+        theta = np.array(previous.theta)
+        jac = previous.task_jacobian
+        if jac is None:
+            return theta
+        move = np.zeros(5)
+        move[:3] = _vector(target_position, 3, "target_position") - _vector(previous_position, 3, "previous_position")
+        if previous.limited_joints:
+            free = np.ones(len(theta), dtype=bool)
+            free[[self._index[name] for name in previous.limited_joints]] = False
+            jf = jac[:, free]
+            theta[free] += jf.T @ _solve(jf @ jf.T, move)
+        else:
+            theta += jac.T @ _solve(jac @ jac.T, move)
+        return np.clip(theta, self.lower, self.upper)
 
     # ------------------------------------------------------------------ internals
+    def _forward(self, theta: np.ndarray, with_jacobian: bool) -> ArmKinematics:
+        """The chain's forward kinematics, from a small cache: an update's first check (does theta_h meet the target?)
+        is at the last update's polished solution, whose kinematics its last step computed (a pure function of theta;
+        the chain is immutable)."""
+        key = theta.tobytes()
+        kin = self._kinematics.get(key)
+        if kin is None or (with_jacobian and kin.jacobian is None):
+            kin = self.chain.forward(theta, with_jacobian=with_jacobian)
+            if len(self._kinematics) >= _CACHED_KINEMATICS:
+                del self._kinematics[next(iter(self._kinematics))]
+            self._kinematics[key] = kin
+        return kin
+
     def _evaluate(self, theta: np.ndarray, point: np.ndarray, normal: np.ndarray, tangents: np.ndarray,
                   with_jacobian: bool = True) -> _Iterate:
-        kin = self.chain.forward(theta, with_jacobian=with_jacobian)
+        kin = self._forward(theta, with_jacobian)
         a = kin.rotation[:, self.normal_axis]
         r = np.concatenate((kin.position - point, tangents @ a))
-        if kin.jacobian is not None:
+        if with_jacobian and kin.jacobian is not None:
             jw = kin.jacobian[3:]
             x, y, z = a.tolist()
             # d(t . n)/dtheta_i = t . (z_i x n) = (t @ [-n]x) z_i
@@ -363,7 +415,7 @@ class HitPoseSolver:
             if bool(((polished >= st.lower) & (polished <= st.upper)).all()):
                 final = self._evaluate(polished, st.point, st.normal, st.tangents, with_jacobian=False)
                 if self._meets_task(final):  # the last Newton step, checked without its Jacobian
-                    return _Outcome(final, True, False, st.it, held)
+                    return _Outcome(final, True, False, st.it, held, s.jacobian)
             if self._meets_task(s):
                 return _Outcome(s, True, False, st.it, held)
         # l1 merit f + rho |r|_1 and its derivative along the step (J x = -r)

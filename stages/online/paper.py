@@ -4,13 +4,14 @@ Each update, at the current time t_c:
 
 1. IK for the racket arm (:class:`~swingopt.stages.online.hit_pose.HitPoseSolver`): the sweet spot at the target,
    the face normal kept, as close as possible to the current plan's hitting pose theta_h, warm-started from the
-   previous theta_h^ref; Delta theta_h = theta_h^ref - theta_h. A target theta_h already meets is ``unchanged``
-   (Delta theta_h = 0 exactly: the plan stays bit-identical).
-2. The block QP of Eqs. 17-19 (:class:`~swingopt.stages.online.arm_qp.OnlineArmModifier`, Clarabel direct by
-   default) on the arm's control points active at t_c or t_h, applied cumulatively.
+   previous theta_h^ref moved to first order towards the new target (:meth:`HitPoseSolver.predict`), within
+   ``online.ik_max_iterations`` Newton iterations (``ik_not_converged`` beyond); Delta theta_h = theta_h^ref - theta_h.
+   A target theta_h already meets is ``unchanged`` (Delta theta_h = 0 exactly: the plan stays bit-identical).
+2. The block QP of Eqs. 17-19 (:class:`~swingopt.stages.online.arm_qp.OnlineArmModifier`, ``online.qp_backend``:
+   DAQP by default) on the arm's control points active at t_c or t_h, applied cumulatively.
 
 A failed IK (``ik_out_of_reach``, ``ik_joint_limit``, ``ik_not_converged``) or QP (``qp_infeasible`` ...) keeps the
-previous plan. Measured on this machine (benchmarks/online_update.py): IK p50 ~0.3 ms, block QP p50 ~0.55 ms.
+previous plan. The latency of both parts per update: ``python benchmarks/online_update.py``.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from swingopt.stages.online.arm_qp import LocalBasis, OnlineArmModifier
-from swingopt.stages.online.hit_pose import HitPoseSolver
+from swingopt.stages.online.hit_pose import HitPoseResult, HitPoseSolver
 from swingopt.stages.online.modifier import APPLIED, UNCHANGED, ModifierContext, Target, UpdateResult
 
 
@@ -36,11 +37,12 @@ class PaperModifier:
     def __init__(self, ctx: ModifierContext) -> None:
         plan, on = ctx.plan, ctx.conf.online
         self.plan = plan
-        self.ik = HitPoseSolver(plan.chain, plan.lower, plan.upper)
+        self.ik = HitPoseSolver(plan.chain, plan.lower, plan.upper, max_iterations=on.ik_max_iterations)
         self.arm = OnlineArmModifier(plan.spline, plan.ctrl, plan.arm_columns, plan.velocity_limits,
                                      backend=on.qp_backend, batching=on.qp_batching)
         self._basis = LocalBasis(plan.spline)
         self._guess = self.arm.arm_pose(plan.hit_time)
+        self._last: tuple[HitPoseResult, np.ndarray] | None = None  # the last solved IK and its target
 
     @staticmethod
     def columns(plan) -> list[int]:
@@ -67,12 +69,14 @@ class PaperModifier:
         """IK then QP at plan time ``current_time`` [s]; see the module docstring."""
         plan = self.plan
         theta_h = self.arm.arm_pose(plan.hit_time)
-        ik = self.ik.solve(theta_h, target.position, target.normal, initial_guess=self._guess)
+        guess = self._guess if self._last is None else self.ik.predict(*self._last, target.position)
+        ik = self.ik.solve(theta_h, target.position, target.normal, initial_guess=guess)
         zeros = np.zeros(len(theta_h))
         if not ik.ok:
             return UpdateResult(f"ik_{ik.status}", ik.status, ik.iterations, "not_run", zeros, ik.solve_time_s, 0.0, 0.0,
                                 self.planned())
         self._guess = np.array(ik.theta)
+        self._last = (ik, np.array(target.position))
         delta = np.array(ik.delta_theta)
         if not delta.any():
             return UpdateResult(UNCHANGED, ik.status, ik.iterations, "not_run", delta, ik.solve_time_s, 0.0, 0.0, self.planned())

@@ -12,10 +12,9 @@ from __future__ import annotations
 
 from typing import Any
 
-import torch
-
 from swingopt.pipeline.artefacts import ArtefactWriter
 from swingopt.pipeline.stage import StageContext
+from swingopt.pipeline.threads import set_threads
 from swingopt.stages.online.artefact import write_online
 from swingopt.stages.online.case import CaseOutcome, CaseSpec, load_world, run_case
 from swingopt.stages.online.modifier import modifier_class
@@ -33,7 +32,7 @@ def preflight(conf: Any) -> None:
 def run(ctx: StageContext, out: ArtefactWriter) -> None:
     """The single case of every method, the sweep if enabled, and the artefact."""
     conf, log = ctx.conf, ctx.log
-    torch.set_num_threads(conf.torch_threads)
+    set_threads(conf.torch_threads)  # torch and numpy's BLAS, per job: workers are reused
     world = load_world(conf, ctx.inputs["offline"])  # bad input raises here, before anything is written
     on, plan = conf.online, world.plan
     log.info("online: t_h = %.4f s, t_end = %.4f s (t_h - %.3f s), %d updates every %.3f s, r_0 = %s, %s reference update",

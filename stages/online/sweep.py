@@ -23,10 +23,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import torch
 from joblib import Parallel, delayed
 from tqdm import tqdm
 
+from swingopt.pipeline.threads import set_threads
 from swingopt.stages.online.case import CaseSpec, load_world, run_case
 from swingopt.stages.online.linear import Sensitivities
 from swingopt.stages.online.messages import Bisection, OnlineCase, OnlineSweep
@@ -83,7 +83,7 @@ def bisect(world, method: str, direction: str, resolution: float, n_steps: int) 
 
 def run_task(conf: Any, offline_path: str, sens: Sensitivities | None, task: SweepTask) -> tuple[SweepTask, list[OnlineCase]]:
     """One task in a worker: its own world, then its cases."""
-    torch.set_num_threads(conf.torch_threads)
+    set_threads(conf.torch_threads)  # torch and numpy's BLAS, per job: workers are reused
     world = load_world(conf, offline_path, sens)
     sw = conf.online.sweep
     if task.kind == "bisection":

@@ -18,10 +18,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import torch
 
 from swingopt.pipeline.errors import InfeasibleError, SolverError
 from swingopt.pipeline.stage import StageContext
+from swingopt.pipeline.threads import set_threads
 from swingopt.stages.offline.messages import BSplineMessage, FamilyMargin, SolverRun
 from swingopt.stages.offline.stage import load_inputs
 from swingopt.stages.patterns.base import BaseSwing, hit_figures
@@ -162,7 +162,7 @@ def _run_cell(
     conf, keypose_path: str, grid: PatternGrid, hit_start: np.ndarray, index: int, start: Start | None, base: BaseSwing | None
 ) -> CellOutcome:
     """:func:`run_cell` without its log file."""
-    torch.set_num_threads(conf.torch_threads)  # per job: joblib workers are reused
+    set_threads(conf.torch_threads)  # torch and numpy's BLAS, per job: workers are reused
     t0, pc = time.perf_counter(), conf.patterns
     inputs = load_inputs(StageContext(conf, Path(keypose_path).parent, {"keypose": Path(keypose_path)}, log))
     sm, target = inputs.model, grid.target(index)

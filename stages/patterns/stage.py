@@ -20,13 +20,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import torch
 from joblib import Parallel, delayed
 from tqdm import tqdm
 
 from swingopt.pipeline.artefacts import ArtefactWriter
 from swingopt.pipeline.errors import ConfigError
 from swingopt.pipeline.stage import StageContext
+from swingopt.pipeline.threads import set_threads
 from swingopt.stages.keypose.messages import SupportPolygon
 from swingopt.stages.offline.backends import backend_names
 from swingopt.stages.offline.messages import SUPPORT_TOPIC as OFFLINE_SUPPORT_TOPIC
@@ -176,7 +176,7 @@ def grid_message(
 def run(ctx: StageContext, out: ArtefactWriter) -> None:
     """The grid and ``patterns.mcap`` (module docstring)."""
     conf, log = ctx.conf, ctx.log
-    torch.set_num_threads(conf.torch_threads)
+    set_threads(conf.torch_threads)  # torch and numpy's BLAS, per job: workers are reused
     off = ctx.artefact("offline")
     _, base = read_base(off, conf.robot)
     grid, source = grid_of(conf, base)  # bad input raises here, before anything is written
