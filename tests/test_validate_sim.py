@@ -178,3 +178,40 @@ def test_the_ball_is_launched_to_meet_the_racket_face_at_t_h():
                                [0.5, -0.4, 1.1] + (spec.radius_m + spec.face_half_thickness_m) * n, atol=1e-12)
     np.testing.assert_allclose(launch.velocity + g * t, -spec.speed_m_s * n, atol=1e-12)
     assert launch.time_s == pytest.approx(1.3 - t)
+
+
+def test_the_block_inertia_floor_raises_only_the_eigenvalues_below_it():
+    """validate.gains.<group>.min_inertia_kg_m2: a group whose inertia has a nearly null direction (two aligned joint
+    axes) gets that direction's eigenvalue raised to the floor, the others and the eigenvectors kept; no floor (or a
+    floor below every eigenvalue) leaves inv((M^-1)_gg) bit for bit."""
+    rng = np.random.default_rng(5)
+    v = np.linalg.qr(rng.standard_normal((3, 3)))[0]
+    inertia = (v * np.array([1e-4, 0.3, 1.2])) @ v.T  # one direction 3000 times lighter
+    mass_inverse = np.eye(5)
+    mass_inverse[1:4, 1:4] = np.linalg.inv(inertia)
+    plain = joint_gains(["j0", "j1", "j2", "j3", "j4"], {"right_arm": ["j1", "j2", "j3"], "left_arm": ["j0", "j4"]},
+                        {"legs": {"kp": 1.0, "kd": 1.0}, "ankles": {"kp": 1.0, "kd": 1.0}, "torso": {"kp": 1.0, "kd": 1.0},
+                         "arms": {"frequency_hz": 10.0, "damping_ratio": 1.0}, "head": {"frequency_hz": 5.0, "damping_ratio": 1.0}})
+    assert plain.min_inertias == (0.0, 0.0)
+    floored = dataclasses.replace(plain, min_inertias=(0.02, 0.0))
+    low = dataclasses.replace(plain, min_inertias=(1e-6, 0.0))
+    base, = [b for b, (idx, _, _) in zip(block_inertias(plain, mass_inverse), plain.blocks) if len(idx) == 5]
+    got, = [b for b, (idx, _, _) in zip(block_inertias(floored, mass_inverse), plain.blocks) if len(idx) == 5]
+    same, = [b for b, (idx, _, _) in zip(block_inertias(low, mass_inverse), plain.blocks) if len(idx) == 5]
+    w = np.linalg.eigvalsh(got)
+    assert w.min() == pytest.approx(0.02, rel=1e-9) and np.linalg.eigvalsh(base).min() == pytest.approx(1e-4, rel=1e-6)
+    assert np.allclose(np.sort(w)[1:], np.sort(np.linalg.eigvalsh(base))[1:], rtol=1e-9)
+    assert np.allclose(same, base, rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("group, gains, key", [
+    ("legs", {"kp": 1.0, "kd": 1.0, "min_inertia_kg_m2": 0.1}, "validate.gains.legs"),  # a floor only on a mass-matrix group
+    ("arms", {"frequency_hz": 10.0, "damping_ratio": 1.0, "min_inertia_kg_m2": -0.1}, "validate.gains.arms.min_inertia_kg_m2"),
+    ("arms", {"frequency_hz": 10.0, "damping_ratio": 1.0, "min_inertia": 0.1}, "validate.gains.arms"),  # misspelt
+])
+def test_a_bad_inertia_floor_is_refused_naming_the_key(group, gains, key):
+    conf = composed()
+    conf.validate.gains[group] = gains
+    with pytest.raises(ConfigError) as err:
+        validate(conf)
+    assert err.value.key == key

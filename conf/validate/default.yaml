@@ -13,8 +13,8 @@ gains:                      # joint PD (stages/validate/tracking.py)
   legs: {kp: 1500.0, kd: 10.0}
   ankles: {kp: 500.0, kd: 3.0}
   torso: {kp: 2000.0, kd: 15.0}
-  arms: {frequency_hz: 10.0, damping_ratio: 1.0}
-  head: {frequency_hz: 5.0, damping_ratio: 1.0}
+  arms: {frequency_hz: 10.0, damping_ratio: 1.0, min_inertia_kg_m2: 0.0}   # the floor: stages/validate/tracking.py block_inertias
+  head: {frequency_hz: 5.0, damping_ratio: 1.0, min_inertia_kg_m2: 0.0}
 stabiliser:                 # ZMP stabiliser (stages/validate/stabiliser.py)
   enabled: true
   k_com: 1.0

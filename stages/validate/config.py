@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 from swingopt.pipeline.errors import ConfigError
 from swingopt.pipeline.schema import choice, flag, free, integer, number, numbers, section, text
-from swingopt.stages.validate.tracking import GAIN_GROUPS
+from swingopt.stages.validate.tracking import GAIN_FORMS, GAIN_GROUPS
 
 VALIDATE_VARIANTS = ("stabiliser_off", "ball")
 """Extra runs of the validate stage beside the nominal one."""
@@ -84,7 +84,8 @@ class ValidateConf:
     hold_s: float = number(ge=0.0, le=10.0, doc="holding the final pose after it [s]")
     feedforward: bool = flag("inverse-dynamics torques of the plan")
     feedforward_split: str = choice("cone", "cop", doc="ground wrench split of the feed-forward")
-    gains: dict[str, dict[str, float]] = free(doc="joint PD gains per group: {kp, kd} or {frequency_hz, damping_ratio}")
+    gains: dict[str, dict[str, float]] = free(doc="joint PD gains per group: {kp, kd} or {frequency_hz, damping_ratio[, "
+                                              "min_inertia_kg_m2]}")
     stabiliser: StabiliserConf = section(StabiliserConf)
     limits: ValidateLimitsConf = section(ValidateLimitsConf)
     variants: list[str] = choice(*VALIDATE_VARIANTS, many=True, doc="extra runs shown in the report")
@@ -109,8 +110,9 @@ class ValidateConf:
         for group, g in self.gains.items():
             if group not in GAIN_GROUPS:
                 raise ConfigError(f"{prefix}gains.{group}", dict(g), list(GAIN_GROUPS))
-            if not isinstance(g, dict) or set(g) not in ({"kp", "kd"}, {"frequency_hz", "damping_ratio"}):
-                raise ConfigError(f"{prefix}gains.{group}", g, "{kp, kd} [N m/rad, N m s/rad] or {frequency_hz, damping_ratio}")
+            if not isinstance(g, dict) or set(g) not in GAIN_FORMS:
+                raise ConfigError(f"{prefix}gains.{group}", g, "{kp, kd} [N m/rad, N m s/rad] or {frequency_hz, damping_ratio} "
+                                  "[Hz, 1] with an optional min_inertia_kg_m2")
             for k, x in g.items():
                 number(ge=0.0, le=1e6).metadata["rule"].check(f"{prefix}gains.{group}.{k}", x)
         if self.sample_rate_hz > 1 / self.time_step_s:

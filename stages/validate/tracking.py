@@ -36,6 +36,8 @@ import numpy as np
 
 GAIN_GROUPS = ("legs", "ankles", "torso", "arms", "head")
 """Gain groups of ``validate.gains``."""
+GAIN_FORMS = ({"kp", "kd"}, {"frequency_hz", "damping_ratio"}, {"frequency_hz", "damping_ratio", "min_inertia_kg_m2"})
+"""The key sets a gain group may have (:func:`joint_gains`)."""
 
 _GROUP_OF = {"left_leg": "legs", "right_leg": "legs", "torso": "torso", "right_arm": "arms", "left_arm": "arms", "head": "head"}
 ANKLE_JOINTS = (4, 5)
@@ -49,11 +51,13 @@ class JointGains:
     Attributes:
         kp_diag, kd_diag: (n_joints,) diagonal gains [N m/rad], [N m s/rad] (0 for mass-matrix joints).
         blocks: (indices (k,), omega [rad/s], zeta) of each mass-matrix group.
+        min_inertias: each block's floor on the eigenvalues of its inertia [kg m^2] (0: none), see :func:`block_inertias`.
     """
 
     kp_diag: np.ndarray
     kd_diag: np.ndarray
     blocks: tuple[tuple[np.ndarray, float, float], ...]
+    min_inertias: tuple[float, ...] = ()
 
     def matrices(self, mass: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """K_p, K_d (n_joints, n_joints) for the joint mass matrix ``mass`` [kg m^2]."""
@@ -87,7 +91,7 @@ def joint_gains(joint_names: Sequence[str], robot_groups: Mapping[str, Sequence[
     if missing:
         raise ValueError(f"joints {missing} are in none of the robot groups {sorted(_GROUP_OF)}")
     n = len(joint_names)
-    kp, kd, blocks = np.zeros(n), np.zeros(n), []
+    kp, kd, blocks, floors = np.zeros(n), np.zeros(n), [], []
     for group in GAIN_GROUPS:
         idx = np.array([i for i, j in enumerate(joint_names) if group_of[j] == group], dtype=int)
         g = gains[group]
@@ -95,18 +99,32 @@ def joint_gains(joint_names: Sequence[str], robot_groups: Mapping[str, Sequence[
             kp[idx], kd[idx] = float(g["kp"]), float(g["kd"])
         else:
             blocks.append((idx, 2 * np.pi * float(g["frequency_hz"]), float(g["damping_ratio"])))
-    return JointGains(kp, kd, tuple(blocks))
+            floors.append(float(g.get("min_inertia_kg_m2", 0.0)))
+    return JointGains(kp, kd, tuple(blocks), tuple(floors))
 
 
 def block_inertias(gains: JointGains, mass_inverse: np.ndarray) -> list[np.ndarray]:
     """The inertia matrix of each mass-matrix group, inv((M^-1)_gg) [kg m^2]: the group's inertia with every
     other joint and the base free (so the PD can never be stiffer than planned, whatever the coupling).
 
+    With a floor (``min_inertia_kg_m2`` of the group) the eigenvalues below it are raised to it: where two joint axes
+    of a group line up (the shoulder's joints 1 and 3 of JAXON when joint 2 is near 0), the group's inertia has a
+    nearly null direction, its PD no stiffness there, and the tracking error grows along it (measured on the
+    Bernstein-hull robust swing: RARM_JOINT1 and 3 drifting apart from 0.9 s on, doubling every 16 ms).
+
     Args:
         gains: the gains (their groups).
         mass_inverse: (n_joints, n_joints) joint block of the inverse floating-base mass matrix [1/(kg m^2)].
     """
-    return [np.linalg.inv(mass_inverse[np.ix_(idx, idx)]) for idx, _, _ in gains.blocks]
+    out = []
+    floors = gains.min_inertias or (0.0,) * len(gains.blocks)
+    for (idx, _, _), floor in zip(gains.blocks, floors):
+        inertia = np.linalg.inv(mass_inverse[np.ix_(idx, idx)])
+        if floor > 0.0:
+            w, v = np.linalg.eigh(0.5 * (inertia + inertia.T))
+            inertia = (v * np.maximum(w, floor)) @ v.T
+        out.append(inertia)
+    return out
 
 
 def tracking_torque(tau_ff: np.ndarray, q_ref: np.ndarray, qd_ref: np.ndarray, q: np.ndarray, qd: np.ndarray,
