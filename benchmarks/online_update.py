@@ -108,6 +108,7 @@ def report(label: str, records: list[UpdateRecord], background: list[float], met
     """The latency table of one (method, reference update, Delta t)."""
     parts = {"IK": [r.result.ik_time_s for r in records], "QP": [r.result.qp_time_s for r in records],
              "IK + QP": [r.result.ik_time_s + r.result.qp_time_s for r in records], "IK + QP (CPU)": method_cpu,
+             "IK + QP (applied only)": [r.result.ik_time_s + r.result.qp_time_s for r in records if r.result.applied],
              "reference update": [r.reference_time_s for r in records], "whole update": [r.total_time_s for r in records],
              "whole update (CPU)": [r.cpu_time_s for r in records]}
     print(f"\n{label}")
