@@ -79,9 +79,9 @@ _DAQP_STATUS = {1: "optimal", 2: "optimal", -1: "infeasible", -4: "max_iteration
 _DAQP_TEXT = {1: "optimal", 2: "soft optimal", -1: "infeasible", -2: "cycling", -3: "unbounded", -4: "iteration limit",
               -5: "nonconvex", -6: "overdetermined initial working set"}
 _DAQP_SETTINGS = {"primal_tol": 1e-11, "iter_limit": 1000}
-_DAQP_MODELS = 4096
-"""DAQP workspaces kept (one per update time of a swing: 250 at 200 Hz; ~0.1 MB each)."""
 """Eq. 19 to 1e-11 rad/s (the default 1e-6 would fail the result's 1e-9 check)."""
+_CACHED_TIMES = 4096
+"""Update times whose rows (and DAQP workspaces, ~0.1 MB each) are kept: a swing has 250 at 200 Hz."""
 
 _CVXPY_STATUS = {
     "optimal": "optimal",
@@ -323,7 +323,7 @@ class _CvxpyBackend:
 class _DaqpBackend:
     """DAQP: one :class:`daqp.Model` per (active set, joints, Eq. 18 rows), so that a solve only updates the bounds
     (the rows depend on t_c alone: :meth:`ArmTrajectoryQP.prepare` builds those of a swing's update times); each
-    model warm-starts from its last working set. At most :data:`_DAQP_MODELS` are kept (the oldest go first)."""
+    model warm-starts from its last working set. At most :data:`_CACHED_TIMES` are kept (the oldest go first)."""
 
     name = "daqp"
 
@@ -356,7 +356,7 @@ class _DaqpBackend:
             model.setup(np.diag(np.tile(2.0 * st.weights, n_cols)), np.zeros(n_cols * k), self._matrix(st, eq_rows, n_cols),
                         bounds, -bounds, sense.reshape(-1))
             model.settings = self._settings
-            if len(self._models) >= _DAQP_MODELS:
+            if len(self._models) >= _CACHED_TIMES:
                 del self._models[next(iter(self._models))]
             self._models[key] = model
         return model
@@ -523,7 +523,7 @@ class ArmTrajectoryQP:
             for a in (eq_rows, accel_row):
                 a.setflags(write=False)
             rows = _TimeRows(st, eq_rows, accel_row, np.asarray(st.active), st.rows + 1)
-            if len(self._time_rows) >= _DAQP_MODELS:
+            if len(self._time_rows) >= _CACHED_TIMES:
                 del self._time_rows[next(iter(self._time_rows))]
             self._time_rows[key] = rows
         return rows
