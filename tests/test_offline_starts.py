@@ -154,3 +154,20 @@ def test_the_best_verified_start_is_kept(swing_model, keys):
     single = build_problem(swing_model, key_q, soles, conf(*SMALL, *LOOSE_CHECK).offline)
     x = solve(single, conf(*SMALL, *LOOSE_CHECK).offline, LOG).x
     assert runs[0].objective == pytest.approx(single.objective_value(x), rel=1e-9)
+
+
+@pytest.mark.slow
+def test_parallel_starts_give_the_sequential_spread_and_report_each_start(swing_model, keys, caplog):
+    """offline.start_jobs = 2: the same starts (seeded) in two processes reach the sequential run's optima, listed by
+    index, and each finished start is logged as it finishes (the progress of a multi-start)."""
+    key_q, soles = keys
+    settings = (*SMALL, *LOOSE_CHECK, "offline.starts=3", "offline.start_seed=1")
+    with caplog.at_level(logging.INFO, logger=LOG.name):
+        parallel = solve_offline(swing_model, key_q, soles, conf(*settings, "offline.start_jobs=2").offline, LOG)
+    done = [r.getMessage() for r in caplog.records if " done, " in r.getMessage()]
+    assert len(done) == 3 and {m.split(" done, ")[1].split(":")[0] for m in done} == {"1 of 3", "2 of 3", "3 of 3"}
+    sequential = solve_offline(swing_model, key_q, soles, conf(*settings).offline, LOG)
+    assert [r.index for r in parallel.starts.runs] == [0, 1, 2]
+    for p, s in zip(parallel.starts.runs, sequential.starts.runs):
+        assert p.objective == pytest.approx(s.objective, rel=1e-9) and p.verified == s.verified
+    assert parallel.starts.kept == sequential.starts.kept

@@ -184,15 +184,19 @@ def solve_offline(model: SwingModel, key_poses: np.ndarray, soles: dict[str, Sol
     if off.start_jobs > 1 and len(raw) > 1:
         log.info("offline: %d starts in %d parallel processes", len(raw), off.start_jobs)
         worker_log = logging.getLogger("swingopt.offline.start")
-        results = Parallel(n_jobs=min(off.start_jobs, len(raw)))(
+        done = Parallel(n_jobs=min(off.start_jobs, len(raw)), return_as="generator_unordered")(
             delayed(solve_start)(model, key_poses, soles, off, x, k, worker_log) for k, x in enumerate(raw))
     else:
-        results = [solve_start(model, key_poses, soles, off, x, k, log) for k, x in enumerate(raw)]
+        done = (solve_start(model, key_poses, soles, off, x, k, log) for k, x in enumerate(raw))
+    results: list[StartResult] = []
+    for r in done:  # as each start finishes: the progress of a multi-start (its workers' own logs stay in them)
+        results.append(r)
+        if len(raw) > 1:
+            log.info("offline: start %d (t_h %.3f s) done, %d of %d: objective %+.4f, %.2f m/s at t_h = %.3f s, %.1f s, %s", r.index,
+                     r.hit_time_start_s, len(results), len(raw), r.objective, r.speed_at_hit_m_s, r.hit_time_s, r.wall_time_s,
+                     "verified" if r.verified else "NOT verified")
+    results.sort(key=lambda r: r.index)
     wall = time.perf_counter() - t0
-    for r in results:
-        if len(results) > 1:
-            log.info("offline: start %d (t_h %.3f s): objective %+.4f, %.2f m/s at t_h = %.3f s, %.1f s, %s", r.index, r.hit_time_start_s,
-                     r.objective, r.speed_at_hit_m_s, r.hit_time_s, r.wall_time_s, "verified" if r.verified else "NOT verified")
     best = min(results, key=lambda r: (not r.verified, r.objective))
     apply_state(problem, best.grids)
     runs = [StartRun(r.index, r.hit_time_start_s, r.objective, r.speed_at_hit_m_s, r.hit_time_s, r.wall_time_s, r.verified,
