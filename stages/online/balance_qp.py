@@ -198,6 +198,8 @@ class CvxpyQP:
 
 _DAQP_STATUS = {1: "optimal", 2: "optimal", -1: "infeasible", -4: "max_iterations"}
 _DAQP_SETTINGS = {"primal_tol": 1e-9, "iter_limit": 2000}
+_OVERDETERMINED_START = -6
+"""DAQP's exit flag for a starting working set it cannot factor; an infeasible QP (-1) is not retried."""
 _ACTIVE, _ACTIVE_AT_LOWER = 1, 3
 """DAQP's sense flags ACTIVE (1) and ACTIVE | LOWER (2): a row in the starting working set at its upper / lower bound."""
 """The rows to 1e-9, as Clarabel's ``tol_feas`` in :data:`SETTINGS`."""
@@ -230,18 +232,14 @@ class DaqpQP:
         sense[n:n + n_eq] = 5  # equality
         t0 = time.perf_counter()
         try:
-            hinted = (qp.ineq_hint is not None and qp.ineq_hint.any()) or (qp.box_hint is not None and qp.box_hint.any())
-            if hinted:
-                warm = sense.copy()
-                if qp.ineq_hint is not None:
-                    warm[n + n_eq:][qp.ineq_hint] = _ACTIVE_AT_LOWER  # G y >= g binds at its lower bound
-                if qp.box_hint is not None:
-                    warm[:n][qp.box_hint > 0] = _ACTIVE
-                    warm[:n][qp.box_hint < 0] = _ACTIVE_AT_LOWER
-                x, _, flag, info = self._daqp.solve(qp.hessian, qp.linear, a, upper, lower, warm, **_DAQP_SETTINGS)
-                if int(flag) < 0:  # a hint that does not hold (e.g. dependent rows): from scratch
-                    x, _, flag, info = self._daqp.solve(qp.hessian, qp.linear, a, upper, lower, sense, **_DAQP_SETTINGS)
-            else:
+            warm = sense.copy()
+            if qp.ineq_hint is not None:
+                warm[n + n_eq:][qp.ineq_hint] = _ACTIVE_AT_LOWER  # G y >= g binds at its lower bound
+            if qp.box_hint is not None:
+                warm[:n][qp.box_hint > 0] = _ACTIVE
+                warm[:n][qp.box_hint < 0] = _ACTIVE_AT_LOWER
+            x, _, flag, info = self._daqp.solve(qp.hessian, qp.linear, a, upper, lower, warm, **_DAQP_SETTINGS)
+            if int(flag) == _OVERDETERMINED_START:  # a hint DAQP cannot start from (dependent rows): from scratch
                 x, _, flag, info = self._daqp.solve(qp.hessian, qp.linear, a, upper, lower, sense, **_DAQP_SETTINGS)
         except Exception as exc:  # a solver failure is a status, never an exception
             return QPSolution("solver_error", f"daqp: {exc}", None, 0, time.perf_counter() - t0)
