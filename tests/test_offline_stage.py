@@ -44,13 +44,16 @@ SMALL = (
     "offline.band_schedule=[]", "offline.max_sole_drift_m=5e-3", "offline.max_sole_drift_rad=1e-2", "offline.refinements=3",
     "offline.sample_rate_hz=100", "offline.render=false", "keypose.render=false",
 )
-SPEED_AT_HIT_M_S = 10.36385391559522
-HIT_TIME_S = 1.2475508676425737
-"""The small problem's optimum; the refactor into family objects (c598b84 .. 66030a5) kept it bit for bit. It moved
-by 1.4e-5 (10.363710996197431 m/s at 1.2478125433484937 s before, on the install of 2026-12-15). Not the code: the
-offline stage, conf/offline and robots/ of 66030a5 give the new figures too in the install of 2026-12-21 (checked);
-the install or the machine moved them (numpy / scipy / torch are not pinned; this machine's BLAS also differs from
-CI's). Hence 1e-4, not 1e-6; the mutants of benchmarks/mutation_offline.py are the check that this still catches wrong rows."""
+SPEED_AT_HIT_M_S = 10.366866950951588
+HIT_TIME_S = 1.239000123927408
+"""The small problem's optimum on the default solver path of 2026-12-21 (collision and ZMP rows screened, IPOPT
+exchange re-solves, IPOPT's own OpenBLAS at one thread: pipeline/threads.py). History: the refactor into family
+objects (c598b84 .. 66030a5) kept the optimum bit for bit (10.36385391559522 m/s at 1.2475508676425737 s; 1.4e-5 from
+the install of 2026-12-15, moved by the install, not the code). IPOPT's BLAS pool at one thread instead of one per core
+changed the rounding of its MUMPS solves, and the old path (SNOPT re-solves, every row) then ended its 3 exchange rounds
+2.5 mm inside a collision margin here: the figures were the machine's as much as the code's. With one thread they are
+the code's; 1e-4 stays for the install (numpy / scipy / torch are not pinned); the mutants of
+benchmarks/mutation_offline.py are the check that this still catches wrong rows."""
 LOG = logging.getLogger("test")
 
 
@@ -85,8 +88,8 @@ def test_offline_artefact_holds_spline_samples_margins_and_solver_log(small_run)
     assert names == ["joint_position", "joint_velocity", "hit_pose", "sole_position", "sole_rotation", "zmp", "collision"]
     assert all(f.ok for f in margins.families if f.hard)
     solver = art.read_first(SOLVER_TOPIC, SolverLog)
-    assert solver.solver == "casadi_ipopt" and solver.refine_solver == "snopt"
-    assert [r.solver for r in solver.runs] == ["casadi_ipopt", "snopt", "snopt", "snopt"]
+    assert solver.solver == "casadi_ipopt" and solver.refine_solver == "casadi_ipopt"
+    assert [r.solver for r in solver.runs] == ["casadi_ipopt"] * 4
     assert solver.success and solver.warnings == [] and solver.status == solver.runs[-1].status
     assert solver.n_jac > 0 and solver.wall_time_s > 0 and solver.iterations > 0
     summary = art.read_first(SUMMARY_TOPIC, OfflineSummary)
@@ -126,7 +129,9 @@ def test_report_has_the_offline_section(small_run):
 def test_progress_is_logged(small_run):
     log = (small_run / "cli.log").read_text()
     assert "offline: band 1/1" in log and "verification on a 1000 Hz grid" in log and "kinematic bound" in log
-    assert "refinement 1: " in log and "(snopt)" in log
+    assert "refinement 1: " in log and "(casadi_ipopt)" in log
+    screened = [int(line.split("; ")[1].split(" screened")[0]) for line in log.splitlines() if "screened out)" in line]
+    assert len(screened) == 4 and min(screened) > 0, "the screens (offline.collision_screen_m, zmp_screen_m) left every row in the NLP"
 
 
 def _solved(small_run: Path):

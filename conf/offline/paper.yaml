@@ -22,8 +22,8 @@ velocity_limit_fraction: 1.0   # Eq. 12 at fraction x the velocity limits (1: th
 extra_collision_pairs: []   # Eq. 13 pairs beyond robot.yaml collision_pairs, e.g. [[RACKET, LARM_LINK6]]
 collision_geometry: boxes     # Eq. 13 on the URDF boxes PyBullet collides | capsules (inside each link's main box): docs/offline.md
 collision_softness_m: 0.005   # smooth minimum over a link pair's box pairs (robots/box_distance.py); 0: the exact, kinked minimum
-collision_screen_m: null      # rows farther than this beyond epsilon_c at a solve's start sit that solve out (the exchange finds them again)
-zmp_screen_m: null            # the same for the ZMP's edge rows
+collision_screen_m: 0.05      # rows farther than this beyond epsilon_c at a solve's start sit that solve out (the exchange finds them again); null: every row
+zmp_screen_m: 0.03            # the same for the ZMP's edge rows (screens: 1194 of 2891 rows out of paper_cwc's KKT; docs/solver_choice.md)
 # beyond the paper (conf/offline/extended.yaml switches them on)
 torque_limit_fraction: null
 torque_screen: 0.25       # torque rows start with the joints above 25 % of their limit; the exchange adds the others
@@ -31,7 +31,7 @@ friction_mu: null
 yaw_moment: false
 contact_wrench_mu: null   # conf/offline/paper_cwc.yaml: the soles' contact wrench cone
 solver: casadi_ipopt      # chosen by measurement: docs/solver_choice.md
-refine_solver: snopt      # the exchange re-solves, restarted from the current point: docs/solver_choice.md
+refine_solver: casadi_ipopt  # the exchange re-solves, warm-started from the previous primal-dual point (SNOPT's QPs stalled for minutes in some rounds): docs/solver_choice.md
 max_iterations: 300
 optimality_tolerance: null   # of the main solve (null: tolerance)
 refinements: 5             # with the 18 pairs 3 exchange rounds left LARM_LINK3-CHEST_LINK1 2.5 mm short of the tolerance
