@@ -5,7 +5,7 @@ as torch's: on 2 shared cores OpenBLAS's own threads made the online updates' sm
 (benchmarks/online_balance.py: the balance update's p50 9.6 ms with them, 3.7 ms with one thread).
 
 The solver libraries bring their own pools, loaded only when a solver first runs: CasADi's IPOPT links MUMPS to a
-private OpenBLAS (``libcasadi-tp-openblas``) that ``threadpoolctl`` does not know by name, and that read its thread
+private OpenBLAS (``libcasadi-tp-openblas``) that ``threadpoolctl`` does not know by name, and that reads its thread
 count from the environment when it loads. Left at 2 threads on 2 shared cores, it spun: a paper_cwc main solve spent
 52.9 s in the kernel (``sys``) of 107 s, against 3.9 s of 89 s with one thread (IPOPT's timing statistics, same
 problem). So :func:`set_threads` also sets the environment for the libraries loaded later, and registers that
