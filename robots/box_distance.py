@@ -138,9 +138,10 @@ class BoxPairDistances:
         if self._joints:
             p.resetJointStatesMultiDof(self._body, self._joints, [[float(v)] for v in q[self._q_index]], physicsClientId=c)
 
-    def _closest(self, q: np.ndarray) -> tuple[np.ndarray, list]:
+    def _closest(self, q: np.ndarray, needed: np.ndarray | None = None) -> tuple[np.ndarray, list]:
         """Distances (T, P) [m] (capped; soft minimum when ``softness_m`` > 0) and, per (t, pair), the
-        contributing box pairs as (weight, distance, point on A, point on B, normal B -> A)."""
+        contributing box pairs as (weight, distance, point on A, point on B, normal B -> A); only the (t, pair)
+        with ``needed`` (T, P) bool are queried (None: all), the others read the cap with no box pair."""
         if self._cid is None:
             self._connect()
         p, c, body, cap, s = self._p, self._cid, self._body, self.query_distance_m, self.softness_m
@@ -148,8 +149,12 @@ class BoxPairDistances:
         dist = np.full((n_t, n_p), cap)
         parts: list = [[[] for _ in range(n_p)] for _ in range(n_t)]
         for t in range(n_t):
+            if needed is not None and not needed[t].any():
+                continue
             self._set(q[t])
             for k, (la, lb) in enumerate(self._pair_links):
+                if needed is not None and not needed[t, k]:
+                    continue
                 pts = [r for r in p.getClosestPoints(body, body, cap, la, lb, physicsClientId=c) if r[8] < cap]
                 if not pts:
                     continue
@@ -172,14 +177,29 @@ class BoxPairDistances:
         qn = np.asarray(torch.as_tensor(q, dtype=DT).detach().numpy(), float).reshape(-1, self.model.n_joints + 6)
         return torch.as_tensor(self._closest(qn)[0], dtype=DT)
 
-    def distances_and_jacobian(self, q: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def distances_and_jacobian(self, q: torch.Tensor, needed: np.ndarray | None = None) -> tuple[torch.Tensor, torch.Tensor]:
         """Distances (T, n_pairs) [m] and their Jacobian (T, n_pairs, n_dof) [m/m, m/rad] in closed form.
 
         d d / d q = n^T (J_{p_A} - J_{p_B}) with n the unit normal from B to A and
         J_p = J_v - [p - o]x J_omega the Jacobian of the closest point held fixed in its link.
+
+        Args:
+            q: (T, n_dof) configurations.
+            needed: (T, n_pairs) bool, the entries to compute (None: all); the others read the cap with a zero
+                Jacobian row.
         """
         q = torch.as_tensor(q, dtype=DT).detach()
-        dist, parts = self._closest(q.numpy())
+        if needed is not None:  # only the times with a needed pair go through the kinematics
+            pick = np.flatnonzero(np.asarray(needed, bool).any(1))
+            dist = torch.full((q.shape[0], len(self.pairs)), self.query_distance_m, dtype=DT)
+            grad = torch.zeros(q.shape[0], len(self.pairs), q.shape[1], dtype=DT)
+            if len(pick):
+                dist[pick], grad[pick] = self._distances_and_jacobian(q[pick], np.asarray(needed, bool)[pick])
+            return dist, grad
+        return self._distances_and_jacobian(q, None)
+
+    def _distances_and_jacobian(self, q: torch.Tensor, needed: np.ndarray | None) -> tuple[torch.Tensor, torch.Tensor]:
+        dist, parts = self._closest(q.numpy(), needed)
         km = self.model
         links = sorted({l for pr in self.pairs for l in pr})
         poses = km.link_poses(q, km.jacobian_frames(links))

@@ -341,3 +341,44 @@ def test_extra_collision_pairs_join_the_family(swing_model, setup):
     assert pairs.names == base + ["RACKET-LARM_LINK6"]
     fam = family(prob, Collision).rows(x)
     assert len(fam.values) == len(prob.family_grid("collision")[0]) * (len(base) + 1)
+
+
+def test_screened_rows_are_skipped_and_the_needed_rows_stay_exact(swing_model, setup):
+    """A solve whose screens left rows out evaluates only the rows it uses: those equal the full evaluation (values and
+    Jacobian), every skipped row reads +inf with a zero Jacobian row, and the ZMP's needed rows still match finite
+    differences (the batched backward pass of its two rows)."""
+    from swingopt.stages.offline.backends.sparse import SparseNLP
+
+    _, _, keys, soles, _ = setup
+    off = conf("offline.grid_rate_hz=5.0", "offline.contact_wrench_mu=0.7", "offline.collision_screen_m=0.05",
+               "offline.zmp_screen_m=0.03").offline
+    prob = build_problem(swing_model, keys, soles, off)
+    x = prob.start(1.6, LOG)
+    nlp = SparseNLP(prob, x, 10)
+    needed = nlp.cache.needed
+    assert needed is not None and nlp.n_screened > 0
+    full = {f.name: f for f in prob.inequalities(x)}
+    part = {f.name: f for f in prob.inequalities(x, needed)}
+    skipped = 0
+    for name in ("zmp", "collision", "contact_wrench"):
+        keep = needed[name]
+        a, b = full[name], part[name]
+        assert len(b.values) == len(a.values) and keep.any()
+        np.testing.assert_array_equal(b.values[keep], a.values[keep])
+        np.testing.assert_allclose(b.jac[keep], a.jac[keep], rtol=0, atol=1e-12)
+        if name == "collision":
+            assert np.all(np.isposinf(b.values[~keep])) and not np.any(b.jac[~keep])
+            skipped += int((~keep).sum())
+        if name == "zmp":  # whole times are skipped where no edge row is needed
+            times = keep.reshape(-1, 6).any(1)
+            assert np.all(np.isposinf(b.values.reshape(-1, 6)[~times]))
+            skipped += int((~times).sum()) * 6
+    assert skipped > 0
+    # the solver's rows: the kept ones of the stacked nonlinear rows are the needed ones, in order
+    stacked = np.concatenate([f.values for f in part.values() if not f.linear])
+    np.testing.assert_array_equal(nlp.in_values(x)[0], stacked[nlp.in_keep])
+    zf = family(prob, Zmp)
+    keep = needed["zmp"]
+    jac = zf.needed_rows(x, keep).jac
+    cols = [j * prob.K + k for k in (0, 2, 4, prob.km.dof_names.index("RLEG_JOINT3")) for j in (1, 4)]
+    _fd_check(lambda xx: zf.values(xx)[keep], jac[keep], x, cols, h=1e-6, rtol=1e-4, atol=1e-5)

@@ -231,9 +231,15 @@ class SwingProblem:
         """The linear inequality families (Eq. 12) at x."""
         return [f.rows(x) for f in self._nlp_families(LINEAR)]
 
-    def inequalities(self, x) -> list[FamilyEval]:
-        """Every inequality family with rows in the NLP, at x (linear ones first, in registry order)."""
-        return [f.rows(x) for f in self._nlp_families()]
+    def inequalities(self, x, needed: dict[str, np.ndarray] | None = None) -> list[FamilyEval]:
+        """Every inequality family with rows in the NLP, at x (linear ones first, in registry order).
+
+        Args:
+            needed: per family name, (n_rows,) bool of the rows a solve uses (:meth:`Family.needed_rows`: the
+                others may be skipped); None, or a family not named: every row.
+        """
+        needed = needed or {}
+        return [f.rows(x) if f.name not in needed else f.needed_rows(x, needed[f.name]) for f in self._nlp_families()]
 
     def inequality_values(self, x) -> np.ndarray:
         """Values of :meth:`inequalities` (same order) without any derivative (for finite-difference baselines)."""

@@ -105,13 +105,15 @@ class FamilyCache:
         self.eq: FamilyEval | None = None
         self.ineq: list[FamilyEval] = []
         self.n_jac, self.jac_time = 0, 0.0
+        self.needed: dict[str, np.ndarray] | None = None
+        """Per family, the rows the solve uses (the screened ones may be skipped: :meth:`SwingProblem.inequalities`)."""
 
     def get(self, x: np.ndarray) -> tuple[FamilyEval, list[FamilyEval]]:
         """The equality rows and the inequality families at x."""
         if self.x is None or not np.array_equal(x, self.x):
             t0 = time.perf_counter()
             self.eq = self.problem.equalities(x)
-            self.ineq = self.problem.inequalities(x)
+            self.ineq = self.problem.inequalities(x, self.needed)
             self.x = np.array(x, copy=True)
             self.n_jac += 1
             self.jac_time += time.perf_counter() - t0

@@ -93,6 +93,8 @@ class SparseNLP:
         near = in_vals[0][keep] <= self._screens(ineq0)[keep]  # rows far from their bound at x0 are screened out
         self.in_keep, self.in_hi = keep[near], self.in_hi[near]
         self.n_screened = int((~near).sum())
+        if self.n_screened:  # the families may skip the screened rows from now on (their values are never read)
+            self.cache.needed = needed_by_family(ineq0, self.in_keep)
         self.eq_mask: np.ndarray = eq_mask
         self.in_mask: np.ndarray = in_mask[self.in_keep]
         return eq0, ineq0
@@ -159,6 +161,20 @@ def nonlinear_rows(ineq) -> tuple[np.ndarray, np.ndarray]:
     if not fams:
         return np.zeros(0), np.zeros((0, 0))
     return np.concatenate([f.values for f in fams]), np.concatenate([f.jac for f in fams], 0)
+
+
+def needed_by_family(ineq, keep: np.ndarray) -> dict[str, np.ndarray]:
+    """Per nonlinear family of ``ineq``, (n_rows,) bool of its rows among ``keep`` (indices into :func:`nonlinear_rows`'
+    stack; a two-sided band's kept row carries its partner's bound, so the partner is not needed)."""
+    out, start = {}, 0
+    for fam in (f for f in ineq if not f.linear):
+        n = len(fam.values)
+        mask = np.zeros(n, bool)
+        mine = keep[(keep >= start) & (keep < start + n)]
+        mask[mine - start] = True
+        out[fam.name] = mask
+        start += n
+    return out
 
 
 def pattern(mask: np.ndarray) -> list[tuple[int, int]]:

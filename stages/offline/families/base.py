@@ -156,6 +156,12 @@ class Family(ABC):
     def rows(self, x: np.ndarray) -> FamilyEval:
         """The NLP rows at x and their exact Jacobian."""
 
+    def needed_rows(self, x: np.ndarray, needed: np.ndarray) -> FamilyEval:
+        """:meth:`rows` where only the rows with ``needed`` (n_rows,) bool must be exact: a solve whose screens left
+        the others out (:attr:`screen`) asks for these alone. A family may skip the others; a skipped row reads
+        +inf with a zero Jacobian row (it is not evaluated). The default evaluates every row."""
+        return self.rows(x)
+
     @abstractmethod
     def values(self, x: np.ndarray) -> np.ndarray:
         """The values of :meth:`rows` (same order) without any derivative."""
@@ -215,26 +221,44 @@ def local_worst(t: np.ndarray, margin: np.ndarray, max_new: int) -> np.ndarray:
 
 
 def per_sample_jacobian(problem: SwingProblem, fn: Callable, z: torch.Tensor, orders: tuple[int, ...],
-                        family: str | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+                        family: str | None = None, times: np.ndarray | None = None) -> tuple[torch.Tensor, torch.Tensor]:
     """Values (T, r) and Jacobian (T, r, n_x) of a per-sample function of (q, q', q'') on a family's grid.
 
-    A per-sample function depends on the state at one grid time only, so one backward pass per
-    output row over the whole grid gives every per-sample gradient, chained through the constant
-    basis matrices: d c(t) / d Z = sum_o dc/dq^(o)(t) B_o(t) N.
+    A per-sample function depends on the state at one grid time only, so one backward pass over the
+    whole grid gives every per-sample gradient of one output row; the r rows share one batched
+    backward pass (``is_grads_batched``), chained through the constant basis matrices:
+    d c(t) / d Z = sum_o dc/dq^(o)(t) B_o(t) N.
+
+    Args:
+        times: (T,) bool, the grid times to evaluate (None: all); the others read +inf with a zero Jacobian.
     """
     _, basis_n, _ = problem.family_grid(family)
-    states = [s.detach().requires_grad_(o in orders) for o, s in enumerate(problem.grid_state(z, family))]
-    out = fn(*states)  # (T, r)
+    grid = problem.grid_state(z, family)
+    n_t = grid[0].shape[0]
+    pick = torch.arange(n_t) if times is None else torch.as_tensor(np.flatnonzero(times))
+    states = [s[pick].detach().requires_grad_(o in orders) for o, s in enumerate(grid)]
+    out = fn(*states)  # (T', r)
     t, r = out.shape
-    jac = torch.zeros(t, r, problem.elim.n_free, problem.K, dtype=DT)
     inputs = [states[o] for o in orders]
-    for j in range(r):
-        grads = torch.autograd.grad(out[:, j].sum(), inputs, retain_graph=j < r - 1)
-        for o, g in zip(orders, grads):
-            jac[:, j] += torch.einsum("tk,ti->tik", g, basis_n[o])
-    full = torch.zeros(t, r, problem.n_x, dtype=DT)
-    full[:, :, : problem.nz] = jac.reshape(t, r, -1)
-    return out.detach(), full
+    jac = torch.zeros(t, r, problem.elim.n_free, problem.K, dtype=DT)
+    if t and r == 1:  # one row: a plain backward pass (the batched one costs more for a single seed)
+        grads = tuple(g.unsqueeze(0) for g in torch.autograd.grad(out[:, 0].sum(), inputs))
+    elif t:
+        seeds = torch.zeros((r, t, r), dtype=out.dtype)
+        seeds[torch.arange(r), :, torch.arange(r)] = 1.0
+        grads = torch.autograd.grad(out, inputs, grad_outputs=seeds, is_grads_batched=True)  # per order (r, T', K)
+    for o, g in zip(orders, grads if t else ()):
+        jac += torch.einsum("jtk,ti->tjik", g, basis_n[o][pick])
+    values = torch.full((n_t, r), torch.inf, dtype=DT)
+    values[pick] = out.detach()
+    full = torch.zeros(n_t, r, problem.n_x, dtype=DT)
+    full[pick, :, : problem.nz] = jac.reshape(t, r, -1)
+    return values, full
+
+
+def needed_times(needed: np.ndarray, n_per_time: int) -> np.ndarray:
+    """(T,) bool: the grid times with at least one needed row, of rows ordered (time, row) with ``n_per_time`` per time."""
+    return np.asarray(needed, bool).reshape(-1, n_per_time).any(1)
 
 
 def chain_configuration(problem: SwingProblem, gq: torch.Tensor, family: str | None) -> torch.Tensor:

@@ -70,9 +70,21 @@ class Collision(Family, name="collision", unit="m", quantity="pair distance (box
         return distances - self.collision_margin_m
 
     def rows(self, x: np.ndarray) -> FamilyEval:
+        return self._rows(x, None)
+
+    def needed_rows(self, x: np.ndarray, needed: np.ndarray) -> FamilyEval:
+        """Only the needed (time, pair) rows are queried (with box geometry; capsules compute every row)."""
+        return self._rows(x, np.asarray(needed, bool).reshape(-1, len(self.pairs.names)))
+
+    def _rows(self, x: np.ndarray, needed: np.ndarray | None) -> FamilyEval:
         z, _ = self.problem.unpack(x)
+        q = self.problem.grid_state(z, self.name)[0]
         with torch.no_grad():
-            val, gq = self.pairs.distances_and_jacobian(self.problem.grid_state(z, self.name)[0])
+            if needed is not None and isinstance(self.pairs, BoxPairDistances):
+                val, gq = self.pairs.distances_and_jacobian(q, needed)
+                val = torch.where(torch.as_tensor(needed), val, torch.inf)
+            else:
+                val, gq = self.pairs.distances_and_jacobian(q)
         return configuration_rows(self, self.clearance(val), gq, list(self.pairs.names))
 
     def values(self, x: np.ndarray) -> np.ndarray:

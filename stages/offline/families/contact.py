@@ -24,7 +24,16 @@ import torch
 from swingopt.robots import contact
 from swingopt.robots.dynamics import STANDARD_GRAVITY
 from swingopt.robots.wrench_cone import ContactWrenchCone
-from swingopt.stages.offline.families.base import BuildContext, DenseSwing, Family, FamilyEval, grid_eval, per_sample_jacobian, worst_margin
+from swingopt.stages.offline.families.base import (
+    BuildContext,
+    DenseSwing,
+    Family,
+    FamilyEval,
+    grid_eval,
+    needed_times,
+    per_sample_jacobian,
+    worst_margin,
+)
 from swingopt.stages.offline.messages import FamilyMargin
 
 SIDES = ("left", "right")
@@ -57,8 +66,15 @@ class MarginFamily(Family):
         return (lambda q, qd, qdd: self.margin(q, qd, qdd)[:, idx]), [self.labels[i] for i in rows]
 
     def rows(self, x: np.ndarray) -> FamilyEval:
+        return self._rows(x, None)
+
+    def needed_rows(self, x: np.ndarray, needed: np.ndarray) -> FamilyEval:
+        """Only the grid times with a needed row run the dynamics (and its backward pass)."""
+        return self._rows(x, needed_times(needed, len(self.active_margin()[1])))
+
+    def _rows(self, x: np.ndarray, times: np.ndarray | None) -> FamilyEval:
         fn, labels = self.active_margin()
-        val, jac = per_sample_jacobian(self.problem, fn, self.problem.unpack(x)[0], (0, 1, 2), self.name)
+        val, jac = per_sample_jacobian(self.problem, fn, self.problem.unpack(x)[0], (0, 1, 2), self.name, times)
         return grid_eval(self, val, jac, labels)
 
     def values(self, x: np.ndarray) -> np.ndarray:

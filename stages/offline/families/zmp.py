@@ -23,6 +23,7 @@ from swingopt.stages.offline.families.base import (
     Family,
     FamilyEval,
     grid_eval,
+    needed_times,
     per_sample_jacobian,
     worst_margin,
 )
@@ -70,10 +71,20 @@ class Zmp(Family, name="zmp", unit="m",
         return edge_distances(points, self.normals, self.offsets) - self.zmp_margin_m
 
     def rows(self, x: np.ndarray) -> FamilyEval:
+        return self._rows(x, None)
+
+    def needed_rows(self, x: np.ndarray, needed: np.ndarray) -> FamilyEval:
+        """Only the grid times with a needed edge row run the dynamics (and its backward pass)."""
+        return self._rows(x, needed_times(needed, len(self.offsets)))
+
+    def _rows(self, x: np.ndarray, times: np.ndarray | None) -> FamilyEval:
         z, _ = self.problem.unpack(x)
-        val, jac = per_sample_jacobian(self.problem, self.point, z, (0, 1, 2), self.name)
+        val, jac = per_sample_jacobian(self.problem, self.point, z, (0, 1, 2), self.name, times)
         djac = torch.einsum("ek,tkx->tex", self.normals, jac)
-        return grid_eval(self, self.edge_margins(val), djac, [f"edge {e}" for e in range(len(self.offsets))])
+        margins = self.edge_margins(torch.nan_to_num(val, posinf=0.0))
+        if times is not None:
+            margins[~torch.as_tensor(times)] = torch.inf
+        return grid_eval(self, margins, djac, [f"edge {e}" for e in range(len(self.offsets))])
 
     def values(self, x: np.ndarray) -> np.ndarray:
         z, _ = self.problem.unpack(x)
