@@ -64,6 +64,22 @@ class RunResult:
     records: list[StageRecord]
 
 
+
+def _duration(seconds: float) -> str:
+    """``0.5 s`` / ``12 s`` / ``2.5 min``."""
+    return f"{seconds:.1f} s" if seconds < 10 else f"{seconds:.0f} s" if seconds < 90 else f"{seconds / 60:.1f} min"
+
+
+def _typically(stages: dict, order: list[str], conf: Any) -> str:
+    """``; typically 2.5 min on 2 cores`` from the stages' measured times (naming those with none)."""
+    times = {name: stages[name].typical_s(conf) for name in order}
+    known = [t for t in times.values() if t is not None]
+    if not known:
+        return ""
+    unknown = [name for name, t in times.items() if t is None]
+    rest = f" plus {', '.join(unknown)} (not measured for this config)" if unknown else ""
+    return f"; typically {_duration(sum(known))} on 2 cores{rest}"
+
 def plan(requested: list[str], registry: Registry, provided: tuple[str, ...] = ()) -> list[str]:
     """Requested stages plus everything they need, in data-flow order.
 
@@ -182,7 +198,7 @@ def run_stages(conf: Any, conf_dict: dict[str, Any], run_dir: Path, registry: Re
     stages = {name: registry.stages[name]() for name in order}
     for name in order:  # check every stage's config before any artefact is written
         stages[name].preflight(conf)
-    log.info("stages: %s (run dir %s)", " -> ".join(order), run_dir)
+    log.info("stages: %s (run dir %s)%s", " -> ".join(order), run_dir, _typically(stages, order, conf))
     records = []
     for k, name in enumerate(order, 1):
         stage = stages[name]
@@ -203,7 +219,8 @@ def run_stages(conf: Any, conf_dict: dict[str, Any], run_dir: Path, registry: Re
             log.info("[%d/%d] %s: up to date, skipped (%s)", k, len(order), name, path.name)
             records.append(StageRecord(name, path, "skipped", 0.0, fp))
             continue
-        log.info("[%d/%d] %s: running", k, len(order), name)
+        typical = stage.typical_s(conf)
+        log.info("[%d/%d] %s: running%s", k, len(order), name, "" if typical is None else f" (typically {_duration(typical)} on 2 cores)")
         t0 = time.perf_counter()
         with ArtefactWriter(path, name) as out:
             stage.run(StageContext(conf, run_dir, inputs, log), out)

@@ -67,6 +67,8 @@ class Stage(ABC):
             declaration when a command starts). None: the class overrides :meth:`preflight` / :meth:`run` itself.
         rows: ``"module:function"`` giving :meth:`table_rows` (None: no rows).
         summary: one line for the stage table of ``swingopt --help``-like listings.
+        typical_wall_s: the stage's measured wall time on this project's reference machine (2 cores) with the
+            default config, for the log's "typically" (None: not measured); :meth:`typical_s` may refine it by config.
     """
 
     name: ClassVar[str]
@@ -80,6 +82,11 @@ class Stage(ABC):
     work: ClassVar[str | None] = None
     rows: ClassVar[str | None] = None
     summary: ClassVar[str] = ""
+    typical_wall_s: ClassVar[float | None] = None
+
+    def typical_s(self, conf: Any) -> float | None:
+        """How long the stage typically takes with ``conf`` on 2 cores [s], measured (None: unknown for this config)."""
+        return self.typical_wall_s
 
     @classmethod
     def produces(cls) -> str:

@@ -43,6 +43,7 @@ max_sole_drift_m: 5.0e-4
 max_sole_drift_rad: 1.0e-3
 sample_rate_hz: 500.0
 render: true
+progress: true             # a tqdm bar (stderr) over each solve's evaluations (the log has the same figures every 10)
 starts: 1                 # multi-start: solves from perturbed starts (t_h and joint coefficients); the best verified swing is written
 start_sigma: 0.05         # joint coefficient noise of starts 1.., fraction of each joint's range
 start_hit_time_spread_s: 0.15   # t_h of starts 1.. within +- this of hit_time_init_s (or of start_from's t_h)

@@ -22,4 +22,5 @@ class KeyposeStage(Stage):
     channels = CHANNELS
     report = "swingopt.stages.keypose.report:render_keypose"
     summary = "Table I key poses with fixed flat feet (IK)"
+    typical_wall_s = 3.0  # measured 2026-12-21, 2 cores (with its snapshot)
     work = "swingopt.stages.keypose.stage"  # preflight(conf), run(ctx, out); imported when the stage checks or runs

@@ -22,4 +22,5 @@ class ModelStage(Stage):
     channels = CHANNELS
     report = "swingopt.stages.model.report:render_model"
     summary = "robot URDF + racket, mass properties"
+    typical_wall_s = 0.5  # measured 2026-12-21, 2 cores
     work = "swingopt.stages.model.stage"  # preflight(conf), run(ctx, out); imported when the stage checks or runs

@@ -6,6 +6,8 @@ the work is in :mod:`.stage` (docs/offline.md).
 
 from __future__ import annotations
 
+from typing import Any
+
 from swingopt.pipeline.stage import Stage
 from swingopt.stages.offline.config import OfflineConf
 from swingopt.stages.offline.messages import CHANNELS
@@ -23,3 +25,11 @@ class OfflineStage(Stage):
     report = "swingopt.stages.offline.report:render_offline"
     summary = "optimal B-spline swing, Eqs. 9-15, verified at 1 kHz"
     work = "swingopt.stages.offline.stage"  # preflight(conf), run(ctx, out); imported when the stage checks or runs
+
+    TYPICAL_S = {"paper": 70.0, "paper_cwc": 115.0}
+    """Measured stage wall time per preset, one start (2026-12-21, 2 cores, quiet machine: docs/solver_choice.md)."""
+
+    def typical_s(self, conf: Any) -> float | None:
+        off = conf.offline
+        one = self.TYPICAL_S.get(off.preset)
+        return None if one is None else one * -(-off.starts // off.start_jobs)

@@ -19,9 +19,10 @@ goes on from its point; the stage then decides on the dense check (:func:`soluti
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
+from tqdm import tqdm
 
 from swingopt.pipeline import interrupt
 from swingopt.pipeline.errors import SolverError, SwingoptError
@@ -55,20 +56,28 @@ class Solution:
 
 
 def run_backend(backend: Backend, problem: SwingProblem, options: SolveOptions, solution: Solution, log: logging.Logger,
-                what: str, warm: bool = False) -> np.ndarray:
+                what: str, warm: bool = False, bar: bool = False) -> np.ndarray:
     """One solve from ``solution.x`` (``warm``: and from the last solve's primal-dual point, where the backend
-    supports it), recorded in ``solution``; returns its point.
+    supports it), recorded in ``solution``; returns its point. ``bar``: a tqdm bar (stderr) over the solve's
+    evaluations, with the speed at t_h and the worst violation.
 
     Raises:
         SolverError: the backend raised (naming it and the exception).
     """
     point = solution.last.warm_start if warm and backend.supports_warm_start and solution.results else None
-    try:
-        res = backend.solve(problem, solution.x, options, point)
-    except SwingoptError:
-        raise
-    except Exception as e:  # a solver library's own error: one line naming the backend, not a traceback
-        raise SolverError(backend.name, f"raised {type(e).__name__}", f"{what}: {e}") from e
+    with tqdm(desc=f"offline {what}", unit="eval", disable=not bar, leave=False, dynamic_ncols=True) as progress:
+
+        def advance(record: tuple[int, float, float, float]) -> None:
+            count, _, speed, violation = record
+            progress.update(max(0, count - progress.n))
+            progress.set_postfix_str(f"{speed:.2f} m/s, violation {violation:.1e}")
+
+        try:
+            res = backend.solve(problem, solution.x, replace(options, on_progress=advance if bar else None), point)
+        except SwingoptError:
+            raise
+        except Exception as e:  # a solver library's own error: one line naming the backend, not a traceback
+            raise SolverError(backend.name, f"raised {type(e).__name__}", f"{what}: {e}") from e
     interrupt.check()  # IPOPT (CasADi) swallows Ctrl-C and returns with a status: end the run here, not after every round
     solution.results.append(res)
     if not res.success:
@@ -89,7 +98,7 @@ def solve_bands(problem: SwingProblem, off, log: logging.Logger, backend: Backen
             log.info("offline: band %d/%d: soles within %.1e m / %.1e rad (%s)", k, len(bands), band, sole.sole_band_rad, backend.name)
         else:
             log.warning("offline: the sole constraint (Eq. 11) is OFF (offline.soles=false): the feet may move (%s)", backend.name)
-        solution.x = run_backend(backend, problem, options, solution, log, f"band {k}/{len(bands)}")
+        solution.x = run_backend(backend, problem, options, solution, log, f"band {k}/{len(bands)}", bar=off.progress)
         res = solution.last
         log.info("offline: band %d/%d: %s, %d iterations, %d evaluations, %.1f s", k, len(bands), res.status, res.iterations, res.n_jac,
                  res.wall_time_s)
@@ -113,7 +122,7 @@ def exchange_round(problem: SwingProblem, off, log: logging.Logger, backend: Bac
     # feasibility one decade tighter than the main solve: SNOPT's is relative to the row scale, and the 1 kHz check
     # holds the hit pose (Eq. 10) to 1e-6 absolute; optimality stays at refine_optimality_tolerance
     options = SolveOptions(off.max_iterations, 0.1 * off.tolerance, off.refine_optimality_tolerance, PROGRESS_EVERY)
-    solution.x = run_backend(backend, problem, options, solution, log, f"refinement {r}", warm=True)
+    solution.x = run_backend(backend, problem, options, solution, log, f"refinement {r}", warm=True, bar=off.progress)
     res = solution.last
     log.info("offline: refinement %d: %s, %d iterations, %d evaluations, %.1f s (%s)", r, res.status, res.iterations, res.n_jac,
              res.wall_time_s, res.solver)

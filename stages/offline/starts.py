@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -185,7 +185,8 @@ def solve_offline(model: SwingModel, key_poses: np.ndarray, soles: dict[str, Sol
         log.info("offline: %d starts in %d parallel processes", len(raw), off.start_jobs)
         worker_log = logging.getLogger("swingopt.offline.start")
         done = Parallel(n_jobs=min(off.start_jobs, len(raw)), return_as="generator_unordered")(
-            delayed(solve_start)(model, key_poses, soles, off, x, k, worker_log) for k, x in enumerate(raw))
+            delayed(solve_start)(model, key_poses, soles, replace(off, progress=False), x, k, worker_log)  # one bar per start: none
+            for k, x in enumerate(raw))
     else:
         done = (solve_start(model, key_poses, soles, off, x, k, log) for k, x in enumerate(raw))
     results: list[StartResult] = []

@@ -24,6 +24,8 @@ loads at start-up: light imports only); the work is in :mod:`.stage`. Modules, o
 
 from __future__ import annotations
 
+from typing import Any
+
 from swingopt.pipeline.stage import Stage
 from swingopt.stages.online.config import OnlineConf
 from swingopt.stages.online.messages import CHANNELS
@@ -42,4 +44,9 @@ class OnlineStage(Stage):
     report = "swingopt.stages.online.report:render_online"
     summary = "online swing modification for a drifting target (Sec. IV-V) in PyBullet: success, rates, maps"
     work = "swingopt.stages.online.stage"  # preflight(conf), run(ctx, out); imported when the stage checks or runs
+    typical_wall_s = 20.0  # one case, one method: a PyBullet run with its updates (2026-12-21, 2 cores: 3-20 s)
+
+    def typical_s(self, conf: Any) -> float | None:
+        on = conf.online
+        return None if on.sweep.enabled else self.typical_wall_s * len(on.methods)  # a sweep: its own progress bar
     rows = "swingopt.stages.online.rows:table_rows"

@@ -68,7 +68,8 @@ def solve_cell(inputs: OfflineInputs, hit_pose: np.ndarray, off, start: Start | 
     key_poses = np.array(inputs.key_poses, float)
     key_poses[1] = hit_pose
     check_feasible(build_problem(inputs.model, key_poses, inputs.soles, off))
-    settings = off if start is None else replace(off, solver=warm_solver)
+    # the cells run in joblib workers: their solves log, and the grid has its own progress bar
+    settings = replace(off, progress=False) if start is None else replace(off, solver=warm_solver, progress=False)
     result = solve_offline(inputs.model, key_poses, inputs.soles, settings, log, None if start is None else start.spline)
     log.info("patterns: verification on a %.0f Hz grid\n%s", off.verify_rate_hz, margin_table(result.margins))
     accept(result.solution, result.margins, off.verify_rate_hz, log)

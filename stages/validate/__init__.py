@@ -14,6 +14,8 @@ and :mod:`.stage` (the stage).
 
 from __future__ import annotations
 
+from typing import Any
+
 from swingopt.pipeline.stage import Stage
 from swingopt.stages.validate.config import ValidateConf
 from swingopt.stages.validate.messages import CHANNELS
@@ -32,3 +34,7 @@ class ValidateStage(Stage):
     config_keys = ("robot", "validate")
     channels = CHANNELS
     work = "swingopt.stages.validate.stage"  # preflight(conf), run(ctx, out); imported when the stage checks or runs
+    typical_wall_s = 20.0  # paper_cwc's swing with the ball, measured 2026-12-21 (17 s), 2 cores
+
+    def typical_s(self, conf: Any) -> float | None:
+        return None if conf.validate.robustness.enabled else self.typical_wall_s  # the perturbed re-runs: not measured

@@ -5,6 +5,7 @@ from __future__ import annotations
 import logging
 import time
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import ClassVar
 
@@ -25,12 +26,15 @@ class SolveOptions:
         tolerance: feasibility tolerance (and optimality, unless ``optimality_tolerance`` is set; SLSQP's ftol).
         optimality_tolerance: a separate optimality tolerance (None: ``tolerance``; SLSQP has none).
         progress_every: log progress every this many iterations / evaluations.
+        on_progress: called with each progress record (count, objective, speed at t_h [m/s], worst violation), as
+            often as the log line (None: not called); the exchange loop's progress bar.
     """
 
     max_iterations: int
     tolerance: float
     optimality_tolerance: float | None
     progress_every: int
+    on_progress: Callable[[tuple[int, float, float, float]], None] | None = None
 
 
 @dataclass(frozen=True)
@@ -136,8 +140,10 @@ def worst_violation(eq: FamilyEval, ineq: list[FamilyEval]) -> tuple[float, str]
 
 
 def progress(problem: SwingProblem, cache: FamilyCache, x: np.ndarray, count: int, tag: str,
-             history: list[tuple[int, float, float, float]], show: bool = True) -> None:
-    """Append (count, objective, speed at t_h, worst violation) at x to ``history`` and log it (when ``show``)."""
+             history: list[tuple[int, float, float, float]], show: bool = True,
+             notify: Callable[[tuple[int, float, float, float]], None] | None = None) -> None:
+    """Append (count, objective, speed at t_h, worst violation) at x to ``history`` and log it (when ``show``; then also
+    ``notify`` it)."""
     eq, ineq = cache.get(x)
     viol, where = worst_violation(eq, ineq)
     speed = problem.speed_at_hit(x)
@@ -146,3 +152,5 @@ def progress(problem: SwingProblem, cache: FamilyCache, x: np.ndarray, count: in
     if show:
         log.info("offline %s  f %+.5f  speed %6.2f m/s  t_h %.3f s  worst violation %.2e (%s)",
                  tag, f, speed, float(problem.unpack(x)[1]), viol, where)
+        if notify is not None:
+            notify(history[-1])

@@ -92,15 +92,16 @@ class DrakeBackend(Backend):
         opts = self.options(problem, options)
         if options.optimality_tolerance is not None:
             opts[self.optimality_option] = float(options.optimality_tolerance)
-        return solve_with_drake(self, problem, x0, opts, options.progress_every)
+        return solve_with_drake(self, problem, x0, opts, options.progress_every, options.on_progress)
 
 
-def solve_with_drake(backend: DrakeBackend, problem: SwingProblem, x0: np.ndarray, options: dict, progress_every: int) -> SolveResult:
+def solve_with_drake(backend: DrakeBackend, problem: SwingProblem, x0: np.ndarray, options: dict, progress_every: int,
+                     on_progress: Callable[[tuple[int, float, float, float]], None] | None = None) -> SolveResult:
     """Build the sparse program and solve it with ``backend``'s Drake solver and ``options``; the iteration count is
     read from the solver's output file (then removed)."""
     solver = backend.solver_class()
     t0 = time.perf_counter()
-    nlp = SparseNLP(problem, x0, progress_every)
+    nlp = SparseNLP(problem, x0, progress_every, on_progress)
     prog, xvar = drake_program(nlp, x0)
     opts = SolverOptions()
     fd, out_file = tempfile.mkstemp(suffix=".solver.txt")

@@ -108,7 +108,7 @@ class CasadiIpoptBackend(Backend):
 
     def solve(self, problem: SwingProblem, x0: np.ndarray, options: SolveOptions, warm: WarmStart | None = None) -> SolveResult:
         t0 = time.perf_counter()
-        nlp = SparseNLP(problem, x0, options.progress_every)
+        nlp = SparseNLP(problem, x0, options.progress_every, options.on_progress)
         graph, callbacks = self._graph(nlp)
         solver = ca.nlpsol("swing", "ipopt", graph, self._options(options, warm))
         sol = solver(**self._arguments(nlp, x0, warm))

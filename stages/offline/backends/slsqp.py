@@ -36,7 +36,8 @@ class SlsqpBackend(Backend):
 
         def callback(x):
             stats["it"] += 1
-            progress(problem, cache, x, stats["it"], f"it {stats['it']:3d}", history, show=stats["it"] % options.progress_every == 0)
+            progress(problem, cache, x, stats["it"], f"it {stats['it']:3d}", history, show=stats["it"] % options.progress_every == 0,
+                     notify=options.on_progress)
 
         constraints = [{"type": "eq", "fun": lambda x: cache.get(x)[0].values, "jac": lambda x: cache.get(x)[0].jac},
                        {"type": "ineq", "fun": lambda x: np.concatenate([f.values for f in cache.get(x)[1]]),

@@ -15,6 +15,7 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 
 import numpy as np
 from scipy.sparse import csc_matrix
@@ -33,9 +34,11 @@ class SparseNLP:
     ranged row), and the linear rows ``lin_lo <= A x <= lin_hi``.
     """
 
-    def __init__(self, problem: SwingProblem, x0: np.ndarray, progress_every: int) -> None:
+    def __init__(self, problem: SwingProblem, x0: np.ndarray, progress_every: int,
+                 on_progress: Callable[[tuple[int, float, float, float]], None] | None = None) -> None:
         self.problem, self.cache = problem, FamilyCache(problem)
         self.progress_every = max(1, int(progress_every))
+        self.on_progress = on_progress
         self.n_fun, self.fun_time, self.n_eval = 0, 0.0, 0
         self._f_x: np.ndarray | None = None
         self._f: tuple[np.ndarray, np.ndarray] | None = None
@@ -152,7 +155,7 @@ class SparseNLP:
 
     def report(self, x: np.ndarray, tag: str) -> None:
         """Log and record the progress at x."""
-        progress(self.problem, self.cache, x, self.n_eval, tag, self.history)
+        progress(self.problem, self.cache, x, self.n_eval, tag, self.history, notify=self.on_progress)
 
 
 def nonlinear_rows(ineq) -> tuple[np.ndarray, np.ndarray]:
