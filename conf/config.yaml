@@ -4,7 +4,7 @@ defaults:
   - swingopt_schema
   - robot: jaxon
   - keypose: table1
-  - offline: paper
+  - offline: paper_cwc     # the paper's problem plus the contact wrench cone: the swing that executes in PyBullet
   - validate: default
   - online: default
   - patterns: default
@@ -13,8 +13,9 @@ defaults:
   - experiment: null
 
 # Stages to run; the stages they need are added automatically (model, keypose, offline, validate).
-# offline takes about two minutes (stages=[offline]); validate runs the swing in PyBullet (stages=[validate]).
-stages: [model, keypose]
+# The default is the whole card on the embedded robot: typically 2.5 min on 2 cores (offline ~2 min, validate
+# ~20 s, online's one case); stages=[model,keypose] is the 5-second run, offline=paper the paper's own preset.
+stages: [model, keypose, offline, validate, online]
 # Recompute stages even when their artefact in the run dir is up to date.
 force: false
 # torch intra-op threads per job (1 is fastest for these batch sizes on 2 cores; measured in docs/solver_choice.md)

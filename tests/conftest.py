@@ -10,6 +10,9 @@ from pathlib import Path
 import pytest
 from configs import conf
 
+QUICK = "stages=[model,keypose]"
+"""The 5-second run (model and keypose stages): ``swingopt`` alone runs the whole card (offline, validate, online)."""
+
 
 def swingopt_cmd(*args: str, cwd: Path, timeout: float = 300, env_extra: dict | None = None) -> subprocess.CompletedProcess:
     """Run the ``swingopt`` CLI (as ``python -m swingopt.pipeline.cli``) and capture its output."""
@@ -41,9 +44,9 @@ def tree(swing_model):
 
 @pytest.fixture(scope="session")
 def pipeline_run(tmp_path_factory) -> Path:
-    """Run dir of one default ``swingopt`` run (model, keypose, report)."""
+    """Run dir of one quick ``swingopt stages=[model,keypose]`` run (model, keypose, report)."""
     base = tmp_path_factory.mktemp("pipeline")
     run_dir = base / "run"
-    proc = swingopt_cmd(f"hydra.run.dir={run_dir}", cwd=base)
+    proc = swingopt_cmd(f"hydra.run.dir={run_dir}", QUICK, cwd=base)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     return run_dir

@@ -28,7 +28,7 @@ OPTIONS = SolveOptions(max_iterations=300, tolerance=1e-7, optimality_tolerance=
 def small_problem(swing_model):
     _, soles, solved = solve_key_poses(conf().keypose, swing_model)
     keys = np.stack([s.q for s in solved])
-    off = conf("offline.n_ctrl=11", "offline.grid_rate_hz=5", "offline.zmp=false", "offline.collision=false",
+    off = conf("offline=paper", "offline.n_ctrl=11", "offline.grid_rate_hz=5", "offline.zmp=false", "offline.collision=false",
                "offline.sole_band_m=1e-3", "offline.sole_band_rad=2e-3").offline
     prob = build_problem(swing_model, keys, soles, off)
     return prob, prob.start(1.6, logging.getLogger("test"))

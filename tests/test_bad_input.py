@@ -6,12 +6,12 @@ import shutil
 from pathlib import Path
 
 import pytest
-from conftest import swingopt_cmd
+from conftest import QUICK, swingopt_cmd
 
 from swingopt.pipeline.errors import EXIT_CODE
 from swingopt.robots.description import PACKAGE_DIR
 
-FAST = ("keypose.render=false",)
+FAST = (QUICK, "keypose.render=false")
 
 
 def _fails(tmp_path: Path, *overrides: str, code: int = EXIT_CODE) -> str:
@@ -42,7 +42,7 @@ def test_unknown_robot_name(tmp_path):
 
 def test_unknown_robot_group_option(tmp_path):
     run = tmp_path / "run"
-    proc = swingopt_cmd(f"hydra.run.dir={run}", "robot=atlas", cwd=tmp_path)
+    proc = swingopt_cmd(f"hydra.run.dir={run}", QUICK, "robot=atlas", cwd=tmp_path)
     assert proc.returncode != 0
     assert "atlas" in proc.stderr and "jaxon" in proc.stderr  # Hydra lists the available options
     assert not list(tmp_path.rglob("*.mcap"))
@@ -110,12 +110,12 @@ def test_extra_collision_pair_with_an_unknown_link(tmp_path):
 
 def test_wrong_type_is_rejected_by_the_schema(tmp_path):
     run = tmp_path / "run"
-    proc = swingopt_cmd(f"hydra.run.dir={run}", "robot.racket.length=long", cwd=tmp_path)
+    proc = swingopt_cmd(f"hydra.run.dir={run}", QUICK, "robot.racket.length=long", cwd=tmp_path)
     assert proc.returncode != 0 and "robot.racket.length" in proc.stderr and "long" in proc.stderr
 
 
 def test_unknown_key_is_rejected_by_the_schema(tmp_path):
-    proc = swingopt_cmd(f"hydra.run.dir={tmp_path / 'run'}", "robot.racket.lenght=0.7", cwd=tmp_path)
+    proc = swingopt_cmd(f"hydra.run.dir={tmp_path / 'run'}", QUICK, "robot.racket.lenght=0.7", cwd=tmp_path)
     assert proc.returncode != 0 and "lenght" in proc.stderr
 
 
@@ -130,7 +130,7 @@ def test_truncated_mcap_as_input(tmp_path, pipeline_run):
     bad.parent.mkdir()
     bad.write_bytes(data[: len(data) // 2])
     run = tmp_path / "run"
-    proc = swingopt_cmd(f"hydra.run.dir={run}", f"inputs.model={bad}", cwd=tmp_path)
+    proc = swingopt_cmd(f"hydra.run.dir={run}", QUICK, f"inputs.model={bad}", cwd=tmp_path)
     assert proc.returncode == EXIT_CODE
     assert str(bad) in proc.stderr and "truncated" in proc.stderr
     assert not list(run.glob("*.mcap"))
@@ -148,14 +148,14 @@ def test_foreign_mcap_as_input(tmp_path):
         w.add_message(cid, 0, b"{}", 0)
         w.finish()
     run = tmp_path / "run"
-    proc = swingopt_cmd(f"hydra.run.dir={run}", f"inputs.model={foreign}", cwd=tmp_path)
+    proc = swingopt_cmd(f"hydra.run.dir={run}", QUICK, f"inputs.model={foreign}", cwd=tmp_path)
     assert proc.returncode == EXIT_CODE and str(foreign) in proc.stderr and "foreign" in proc.stderr
     assert not list(run.glob("*.mcap"))
 
 
 def test_wrong_stage_mcap_as_input(tmp_path, pipeline_run):
     run = tmp_path / "run"
-    proc = swingopt_cmd(f"hydra.run.dir={run}", f"inputs.model={pipeline_run / 'keypose.mcap'}", cwd=tmp_path)
+    proc = swingopt_cmd(f"hydra.run.dir={run}", QUICK, f"inputs.model={pipeline_run / 'keypose.mcap'}", cwd=tmp_path)
     assert proc.returncode == EXIT_CODE and "written by stage 'keypose', expected 'model'" in proc.stderr
 
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import torch
 from configs import conf
-from conftest import swingopt_cmd
+from conftest import QUICK, swingopt_cmd
 
 from swingopt.pipeline.errors import EXIT_CODE
 from swingopt.robots.box_distance import BoxPairDistances
@@ -176,7 +176,7 @@ def test_soft_minimum_bounds_and_jacobian(swing_model, jaxon):
 
 @pytest.mark.slow
 def test_unknown_collision_geometry_exits_2(tmp_path):
-    proc = swingopt_cmd(f"hydra.run.dir={tmp_path / 'run'}", "keypose.render=false", "offline.collision_geometry=foo", cwd=tmp_path)
+    proc = swingopt_cmd(f"hydra.run.dir={tmp_path / 'run'}", QUICK, "keypose.render=false", "offline.collision_geometry=foo", cwd=tmp_path)
     assert proc.returncode == EXIT_CODE, proc.stdout + proc.stderr
     assert "offline.collision_geometry" in proc.stderr and "'foo'" in proc.stderr and "boxes" in proc.stderr
     assert not list(tmp_path.rglob("*.mcap"))

@@ -11,7 +11,7 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import swingopt_cmd
+from conftest import QUICK, swingopt_cmd
 
 from swingopt.pipeline.artefacts import read_artefact
 
@@ -37,7 +37,7 @@ def test_default_run_writes_one_mcap_per_stage_and_a_report(pipeline_run: Path):
 
 @pytest.mark.slow
 def test_prints_where_the_outputs_are(tmp_path):
-    proc = swingopt_cmd(f"hydra.run.dir={tmp_path / 'r'}", "keypose.render=false", "report.enabled=false", cwd=tmp_path)
+    proc = swingopt_cmd(f"hydra.run.dir={tmp_path / 'r'}", QUICK, "keypose.render=false", "report.enabled=false", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     assert f"run dir {tmp_path / 'r'}" in proc.stdout
     assert str(tmp_path / "r" / "keypose.mcap") in proc.stdout
@@ -67,7 +67,8 @@ def test_cfg_job_prints_the_composed_config(tmp_path):
 
 def _multirun(tmp_path: Path, *extra: str) -> list[Path]:
     sweep = tmp_path / "sweep"
-    proc = swingopt_cmd("-m", f"hydra.sweep.dir={sweep}", "robot.racket.mass=0.28,0.32", "keypose.render=false", *extra, cwd=tmp_path)
+    proc = swingopt_cmd("-m", f"hydra.sweep.dir={sweep}", QUICK, "robot.racket.mass=0.28,0.32", "keypose.render=false", *extra,
+                        cwd=tmp_path)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     jobs = sorted(p for p in sweep.iterdir() if p.is_dir() and p.name.isdigit())
     assert len(jobs) == 2
@@ -94,7 +95,7 @@ def test_multirun_joblib_launcher(tmp_path):
 @pytest.mark.slow
 def test_rerun_skips_finished_stages_and_override_recomputes_downstream(tmp_path):
     run = tmp_path / "r"
-    args = (f"hydra.run.dir={run}", "keypose.render=false", "report.enabled=false")
+    args = (f"hydra.run.dir={run}", QUICK, "keypose.render=false", "report.enabled=false")
     assert swingopt_cmd(*args, cwd=tmp_path).returncode == 0
     mtimes = {p.name: p.stat().st_mtime_ns for p in run.glob("*.mcap")}
     again = swingopt_cmd(*args, cwd=tmp_path)
@@ -111,7 +112,7 @@ def test_rerun_skips_finished_stages_and_override_recomputes_downstream(tmp_path
 @pytest.mark.slow
 def test_kill_during_a_stage_leaves_no_half_written_artefact_and_resumes(tmp_path):
     run = tmp_path / "r"
-    args = [sys.executable, "-m", "swingopt.pipeline.cli", f"hydra.run.dir={run}", "report.enabled=false"]
+    args = [sys.executable, "-m", "swingopt.pipeline.cli", f"hydra.run.dir={run}", QUICK, "report.enabled=false"]
     proc = subprocess.Popen(args, cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.monotonic() + 120
     tmp_seen = None
@@ -126,7 +127,7 @@ def test_kill_during_a_stage_leaves_no_half_written_artefact_and_resumes(tmp_pat
     assert tmp_seen is not None, "the run ended before the keypose stage could be killed"
     assert not (run / "keypose.mcap").exists()
     read_artefact(run / "model.mcap", expected_stage="model")  # the finished stage is complete and valid
-    resumed = swingopt_cmd(f"hydra.run.dir={run}", "report.enabled=false", cwd=tmp_path)
+    resumed = swingopt_cmd(f"hydra.run.dir={run}", QUICK, "report.enabled=false", cwd=tmp_path)
     assert resumed.returncode == 0, resumed.stderr
     assert "model      skipped" in resumed.stdout and "keypose    ran" in resumed.stdout
     assert not list(run.glob(".*.tmp-*")), "stale temporary files were not removed"
@@ -159,3 +160,26 @@ def test_experiment_file_changes_only_its_keys(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert "length: 0.72" in proc.stdout and "mass: 0.33" in proc.stdout
     assert "head_length: 0.32" in proc.stdout  # untouched keys keep their defaults
+
+
+@pytest.mark.slow
+def test_no_arguments_run_the_whole_card(tmp_path):
+    """``swingopt`` alone: model -> keypose -> offline (paper_cwc) -> validate -> online -> report, the log saying what
+    runs and how long it typically takes; PyBullet's verdict on the planned swing is a success."""
+    from swingopt.stages.offline.messages import SUMMARY_TOPIC as OFFLINE_SUMMARY
+    from swingopt.stages.offline.messages import OfflineSummary
+    from swingopt.stages.validate.messages import SUMMARY_TOPIC as VALIDATE_SUMMARY
+    from swingopt.stages.validate.messages import ValidateSummary
+
+    proc = swingopt_cmd(cwd=tmp_path, timeout=1200)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]
+    (run,) = [p.parent for p in tmp_path.glob("outputs/*/*/cli.log")]
+    log = (run / "cli.log").read_text()
+    assert "stages: model -> keypose -> offline -> validate -> online" in log and "typically" in log
+    assert "[3/5] offline: running (typically" in log
+    offline = read_artefact(run / "offline.mcap", expected_stage="offline").read_first(OFFLINE_SUMMARY, OfflineSummary)
+    assert offline.speed_at_hit_m_s > 14.5  # paper_cwc: 14.89 m/s measured (the paper preset's 15.6 does not execute)
+    verdict = read_artefact(run / "validate.mcap", expected_stage="validate").read_first(VALIDATE_SUMMARY, ValidateSummary).verdict
+    assert verdict.success, verdict.detail
+    read_artefact(run / "online.mcap", expected_stage="online")
+    assert (run / "report.html").stat().st_size > 10_000

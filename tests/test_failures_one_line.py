@@ -14,13 +14,13 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import swingopt_cmd
+from conftest import QUICK, swingopt_cmd
 
 from swingopt.pipeline.artefacts import ArtefactWriter, Provenance, read_artefact
 from swingopt.pipeline.errors import EXIT_CODE
 from swingopt.robots.description import PACKAGE_DIR
 
-FAST = ("keypose.render=false",)
+FAST = (QUICK, "keypose.render=false")
 
 
 def _one_error_line(stderr: str) -> str:

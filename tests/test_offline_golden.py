@@ -17,7 +17,8 @@ from swingopt.stages.keypose.stage import solve_key_poses
 from swingopt.stages.offline.problem import build_problem
 from swingopt.stages.offline.stage import solve
 
-SMALL = ("offline.n_ctrl=11", "offline.grid_rate_hz=5", "offline.zmp=false", "offline.collision=false", "offline.sole_band_m=1e-3",
+SMALL = ("offline=paper",
+    "offline.n_ctrl=11", "offline.grid_rate_hz=5", "offline.zmp=false", "offline.collision=false", "offline.sole_band_m=1e-3",
          "offline.sole_band_rad=2e-3", "offline.refinements=1", "offline.max_sole_drift_m=5e-3", "offline.max_sole_drift_rad=1e-2")
 GOLDEN = {
     # offline.hull -> (objective of Eq. 9, t_h [s])

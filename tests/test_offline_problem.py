@@ -35,7 +35,7 @@ def setup(swing_model):
     kp = conf().keypose
     _, soles, solved = solve_key_poses(kp, swing_model)
     keys = np.stack([s.q for s in solved])
-    off = conf("offline.grid_rate_hz=5.0").offline
+    off = conf("offline=paper", "offline.grid_rate_hz=5.0").offline
     prob = build_problem(swing_model, keys, soles, off)
     x = prob.start(1.6, LOG)
     return prob, family(prob, Collision).pairs, keys, soles, x
@@ -46,7 +46,7 @@ def test_registry_builds_the_families_the_config_switches_on(setup, swing_model)
     prob, _, keys, soles, _ = setup
     assert [f.name for f in prob.families] == ["joint_position", "joint_velocity", "hit_pose", "sole", "zmp", "collision"]
     assert len({cls.name for cls in FAMILIES}) == len(FAMILIES) == 10
-    off = conf("offline.grid_rate_hz=2.0", "offline.zmp=false", "offline.collision=false", "offline.soles=false",
+    off = conf("offline=paper", "offline.grid_rate_hz=2.0", "offline.zmp=false", "offline.collision=false", "offline.soles=false",
                "offline.contact_wrench_mu=0.7").offline
     p2 = build_problem(swing_model, keys, soles, off)
     assert [f.name for f in p2.families] == ["joint_position", "joint_velocity", "hit_pose", "sole", "contact_wrench"]
@@ -136,11 +136,14 @@ def test_linear_families_are_exact(setup):
 def test_infeasible_zmp_margin_names_the_family(setup, swing_model):
     prob, _, keys, soles, _ = setup
     with pytest.raises(InfeasibleError, match="'zmp'.*offline.zmp_margin_m.*inradius"):
-        check_feasible(build_problem(swing_model, keys, soles, conf("offline.grid_rate_hz=2.0", "offline.zmp_margin_m=0.5").offline))
+        check_feasible(build_problem(swing_model, keys, soles, conf("offline=paper",
+            "offline.grid_rate_hz=2.0", "offline.zmp_margin_m=0.5").offline))
     with pytest.raises(InfeasibleError, match="'zmp'.*offline.zmp_margin_m.*initial key pose is at rest"):
-        check_feasible(build_problem(swing_model, keys, soles, conf("offline.grid_rate_hz=2.0", "offline.zmp_margin_m=0.09").offline))
+        check_feasible(build_problem(swing_model, keys, soles, conf("offline=paper",
+            "offline.grid_rate_hz=2.0", "offline.zmp_margin_m=0.09").offline))
     with pytest.raises(InfeasibleError, match="'collision'.*offline.collision_margin_m"):
-        check_feasible(build_problem(swing_model, keys, soles, conf("offline.grid_rate_hz=2.0", "offline.collision_margin_m=0.5").offline))
+        check_feasible(build_problem(swing_model, keys, soles, conf("offline=paper",
+            "offline.grid_rate_hz=2.0", "offline.collision_margin_m=0.5").offline))
     check_feasible(prob)  # the composed paper preset is feasible
 
 
@@ -226,7 +229,8 @@ def test_closed_form_collision_jacobian_equals_autograd(swing_model, setup):
 
 def test_extended_families_jacobians_match_finite_differences(swing_model, setup):
     _, _, keys, soles, x = setup
-    off = conf("offline.grid_rate_hz=2.0", "offline.torque_limit_fraction=0.8", "offline.friction_mu=0.5", "offline.yaw_moment=true",
+    off = conf("offline=paper",
+        "offline.grid_rate_hz=2.0", "offline.torque_limit_fraction=0.8", "offline.friction_mu=0.5", "offline.yaw_moment=true",
                "offline.contact_wrench_mu=0.7", "offline.torque_screen=null").offline
     prob = build_problem(swing_model, keys, soles, off)
     extra = [f for f in prob.families if f.name in ("torque", "friction", "yaw_moment", "contact_wrench")]
@@ -254,7 +258,7 @@ def test_extended_families_jacobians_match_finite_differences(swing_model, setup
 def test_refining_one_family_adds_rows_only_to_it_with_exact_jacobians(swing_model, setup):
     """The exchange step adds times to one family's grid: its rows grow, the others stay, FD still holds."""
     _, _, keys, soles, x = setup
-    prob = build_problem(swing_model, keys, soles, conf("offline.grid_rate_hz=5.0").offline)
+    prob = build_problem(swing_model, keys, soles, conf("offline=paper", "offline.grid_rate_hz=5.0").offline)
     zf = family(prob, Zmp)
     before = {f.name: len(f.values) for f in prob.inequalities(x)}
     added = prob.refine_grid([0.33, 1.27, 1.27, 2.0], "zmp")  # 2.0 is on the 5 Hz grid already
@@ -284,7 +288,7 @@ def test_violation_times_name_the_family_and_the_worst_times(setup):
 def test_torque_rows_screened_at_the_warm_start_and_added_where_violated(swing_model, setup):
     """Torque rows start with the joints loaded at the warm start; the dense check names every other violated joint."""
     *_, keys, soles, _ = setup
-    off = conf("offline.grid_rate_hz=2.0", "offline.torque_limit_fraction=0.8", "offline.torque_screen=0.25").offline
+    off = conf("offline=paper", "offline.grid_rate_hz=2.0", "offline.torque_limit_fraction=0.8", "offline.torque_screen=0.25").offline
     prob = build_problem(swing_model, keys, soles, off)
     torque = family(prob, Torque)
     x = prob.warm_start(1.6)
@@ -299,7 +303,8 @@ def test_torque_rows_screened_at_the_warm_start_and_added_where_violated(swing_m
     fam = torque.rows(x)
     assert len(fam.values) == len(rows) * len(prob.grid) and fam.labels[: len(rows)] == [torque.labels[i] for i in rows]
     # a limit of 2 % of the peak torque: every joint left out that exceeds it on the dense grid is named
-    prob2 = build_problem(swing_model, keys, soles, conf("offline.grid_rate_hz=2.0", "offline.torque_limit_fraction=0.02").offline)
+    prob2 = build_problem(swing_model, keys, soles, conf("offline=paper",
+        "offline.grid_rate_hz=2.0", "offline.torque_limit_fraction=0.02").offline)
     t2 = family(prob2, Torque)
     t2.active_rows = np.array([0])
     s = prob2.dense_swing(x, 100.0)
@@ -334,7 +339,7 @@ def test_structural_pattern_covers_every_collision_jacobian_entry(setup):
 def test_extra_collision_pairs_join_the_family(swing_model, setup):
     """offline.extra_collision_pairs adds pairs to robot.yaml's (a repeated pair, in either order, is kept once)."""
     _, _, keys, soles, x = setup
-    prob = build_problem(swing_model, keys, soles, conf("offline.grid_rate_hz=2.0",
+    prob = build_problem(swing_model, keys, soles, conf("offline=paper", "offline.grid_rate_hz=2.0",
                          "offline.extra_collision_pairs=[[RACKET,LARM_LINK6],[LARM_LINK6,RACKET],[RARM_LINK5,CHEST_LINK2]]").offline)
     pairs = family(prob, Collision).pairs
     base = [f"{a}-{b}" for a, b in swing_model.desc.collision_pairs]
@@ -350,7 +355,7 @@ def test_screened_rows_are_skipped_and_the_needed_rows_stay_exact(swing_model, s
     from swingopt.stages.offline.backends.sparse import SparseNLP
 
     _, _, keys, soles, _ = setup
-    off = conf("offline.grid_rate_hz=5.0", "offline.contact_wrench_mu=0.7", "offline.collision_screen_m=0.05",
+    off = conf("offline=paper", "offline.grid_rate_hz=5.0", "offline.contact_wrench_mu=0.7", "offline.collision_screen_m=0.05",
                "offline.zmp_screen_m=0.03").offline
     prob = build_problem(swing_model, keys, soles, off)
     x = prob.start(1.6, LOG)

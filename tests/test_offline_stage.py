@@ -40,7 +40,8 @@ from swingopt.stages.offline.problem import build_problem
 from swingopt.stages.offline.stage import accept, load_inputs, verify_swing
 
 SMALL = (
-    "stages=[offline]", "offline.n_ctrl=11", "offline.grid_rate_hz=10", "offline.sole_band_m=1e-3", "offline.sole_band_rad=2e-3",
+    "stages=[offline]", "offline=paper",
+        "offline.n_ctrl=11", "offline.grid_rate_hz=10", "offline.sole_band_m=1e-3", "offline.sole_band_rad=2e-3",
     "offline.band_schedule=[]", "offline.max_sole_drift_m=5e-3", "offline.max_sole_drift_rad=1e-2", "offline.refinements=3",
     "offline.sample_rate_hz=100", "offline.render=false", "keypose.render=false",
 )
@@ -64,6 +65,7 @@ def small_run(tmp_path_factory) -> Path:
     proc = swingopt_cmd(f"hydra.run.dir={run}", *SMALL, cwd=base, timeout=900)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     (run / "stdout.txt").write_text(proc.stdout)
+    (run / "stderr.txt").write_text(proc.stderr)
     return run
 
 
@@ -132,6 +134,9 @@ def test_progress_is_logged(small_run):
     assert "refinement 1: " in log and "(casadi_ipopt)" in log
     screened = [int(line.split("; ")[1].split(" screened")[0]) for line in log.splitlines() if "screened out)" in line]
     assert len(screened) == 4 and min(screened) > 0, "the screens (offline.collision_screen_m, zmp_screen_m) left every row in the NLP"
+    # offline.progress: a tqdm bar over each solve's evaluations on stderr, with the speed and the violation
+    bars = (small_run / "stderr.txt").read_text()
+    assert "offline band 1/1:" in bars and "offline refinement 1:" in bars and "eval [" in bars and "m/s, violation" in bars
 
 
 def _solved(small_run: Path):

@@ -27,7 +27,8 @@ from swingopt.stages.offline.starts import onto_hit_pose, perturbed_starts, solv
 LOG = logging.getLogger("test")
 LOOSE_CHECK = ("offline.max_sole_drift_m=5e-3", "offline.max_sole_drift_rad=1e-2")
 """The dense check's sole allowance above SMALL's 1 mm band (at 5 Hz the drift between grid times reaches ~2 mm)."""
-SMALL = ("offline.n_ctrl=11", "offline.grid_rate_hz=5", "offline.zmp=false", "offline.collision=false", "offline.sole_band_m=1e-3",
+SMALL = ("offline=paper",
+    "offline.n_ctrl=11", "offline.grid_rate_hz=5", "offline.zmp=false", "offline.collision=false", "offline.sole_band_m=1e-3",
          "offline.sole_band_rad=2e-3", "offline.refinements=1")
 
 

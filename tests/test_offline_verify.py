@@ -61,7 +61,7 @@ def sole_poses(sm, q: torch.Tensor) -> dict:
 def problem_with_soles(sm, soles: dict, *overrides: str):
     """A problem (collision off: not needed here) whose families check against ``soles``; the key poses are the standing pose."""
     keys = np.stack([standing(sm).numpy()] * 3)
-    return build_problem(sm, keys, soles, conf("offline.grid_rate_hz=2.0", "offline.collision=false", *overrides).offline)
+    return build_problem(sm, keys, soles, conf("offline=paper", "offline.grid_rate_hz=2.0", "offline.collision=false", *overrides).offline)
 
 
 def swing_of(q: torch.Tensor, qd: torch.Tensor | None = None) -> DenseSwing:
@@ -197,10 +197,11 @@ def test_collision_margin_of_a_still_pose(swing_model, delta, ok):
     _, soles, solved = solve_key_poses(conf().keypose, sm)
     still = torch.as_tensor(solved[0].q, dtype=DT)
     keys = np.stack([s.q for s in solved])
-    probe = next(f for f in build_problem(sm, keys, soles, conf("offline.grid_rate_hz=2.0").offline).families if isinstance(f, Collision))
+    probe = next(f for f in build_problem(sm, keys, soles, conf("offline=paper",
+        "offline.grid_rate_hz=2.0").offline).families if isinstance(f, Collision))
     d = probe.pairs(still[None]).numpy()[0]
     eps = float(d.min()) + 1e-3 - delta
-    prob = build_problem(sm, keys, soles, conf("offline.grid_rate_hz=2.0", f"offline.collision_margin_m={eps}").offline)
+    prob = build_problem(sm, keys, soles, conf("offline=paper", "offline.grid_rate_hz=2.0", f"offline.collision_margin_m={eps}").offline)
     coll = next(f for f in prob.families if isinstance(f, Collision))
     (m,) = coll.margins(swing_of(still.repeat(len(T), 1)))
     assert (m.where, m.time_s, m.ok, m.unit) == (probe.pairs.names[int(np.argmin(d))], 0.0, ok, "m")

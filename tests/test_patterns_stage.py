@@ -31,6 +31,7 @@ from swingopt.stages.patterns.library import PatternLibrary
 from swingopt.stages.patterns.messages import INDEX_ATTACHMENT
 
 SMALL = (
+    "offline=paper",
     "offline.n_ctrl=11",
     "offline.grid_rate_hz=5",
     "offline.zmp=false",

@@ -6,9 +6,9 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-from conftest import swingopt_cmd
+from conftest import QUICK, swingopt_cmd
 
-FAST = ("keypose.render=false",)
+FAST = (QUICK, "keypose.render=false")
 
 
 def test_given_input_made_under_another_config_exits_2_naming_the_key(tmp_path: Path, pipeline_run: Path) -> None:

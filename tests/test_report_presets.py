@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 from configs import conf
-from conftest import swingopt_cmd
+from conftest import QUICK, swingopt_cmd
 from offline_fixtures import MARGIN_FAMILIES, PRESETS, VIOLATED_MARGIN, write_offline_artefact
 from report_fixtures import write_keypose_artefact
 
@@ -238,7 +238,7 @@ def test_report_include_config_validation(runs: dict[str, Path], tmp_path: Path)
 
 def test_pipeline_report_include_bad_path_exits_2(tmp_path: Path) -> None:
     run = tmp_path / "run"
-    proc = swingopt_cmd(f"hydra.run.dir={run}", "report.include=[missing/offline.mcap]", cwd=tmp_path, timeout=120)
+    proc = swingopt_cmd(f"hydra.run.dir={run}", QUICK, "report.include=[missing/offline.mcap]", cwd=tmp_path, timeout=120)
     assert proc.returncode == 2, proc.stdout + proc.stderr
     assert "config key 'report.include' has invalid value 'missing/offline.mcap'" in proc.stderr
     assert not list(run.glob("*.mcap"))  # validated before any stage ran

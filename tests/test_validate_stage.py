@@ -31,7 +31,8 @@ from swingopt.stages.validate.run import simulate
 from swingopt.stages.validate.settings import BallSpec, mirror
 
 SMALL = (
-    "stages=[offline]", "offline.n_ctrl=11", "offline.grid_rate_hz=10", "offline.sole_band_m=1e-3", "offline.sole_band_rad=2e-3",
+    "stages=[offline]", "offline=paper", "offline.n_ctrl=11", "offline.grid_rate_hz=10", "offline.sole_band_m=1e-3",
+    "offline.sole_band_rad=2e-3",
     "offline.band_schedule=[]", "offline.max_sole_drift_m=5e-3", "offline.max_sole_drift_rad=1e-2", "offline.refinements=5",
     "offline.sample_rate_hz=100", "offline.render=false", "keypose.render=false",
 )
