@@ -8,7 +8,8 @@ shape: [5, 5]               # [n_x, n_z], odd
 cell_from: null             # an online.mcap: cell = 2 x worst-case rate (min of +/-) x t_end per axis from its bisections
 cell_from_method: paper     # whose sweep in cell_from gives the rates
 warm_start: true            # start each cell from its nearest solved neighbour's swing (false: cold, minimum-jerk start)
-warm_solver: snopt          # backend of a warm-started main solve (SQP warm-starts well; the exchange uses offline.refine_solver)
+warm_solver: casadi_ipopt   # backend of a warm-started main solve (measured 2026-12-21, a +5 cm neighbour of paper_cwc: IPOPT 137 s
+                            # to 14.50 m/s, SNOPT 219 s to 14.47: its main solve hit the iteration limit; docs/solver_choice.md)
 validate: true              # each solved pattern in PyBullet
 ball: false                 # with the tennis ball coming to the cell's target at t_h
 ik_tolerance: 1.0e-9        # hitting key pose IK [m, rad]

@@ -10,8 +10,9 @@ same for every cell and a neighbour's swing is a valid start. :func:`solve_cell`
 * cold: the minimum-jerk start and ``offline.solver`` for the main solve (as the offline stage);
 * warm: the neighbour's swing as the first start (:func:`~swingopt.stages.offline.starts.spline_start`: projected onto
   this problem's Eq. 10 ends and moved onto this cell's hitting key pose by the least-jerk change; then each family's
-  start, the soles restored onto the floor) and ``patterns.warm_solver`` for the main solve (an active-set SQP restarts
-  well from a nearby optimum, an interior-point method does not); the exchange loop with ``offline.refine_solver``.
+  start, the soles restored onto the floor) and ``patterns.warm_solver`` for the main solve (IPOPT by default: on a
+  +5 cm neighbour of paper_cwc SNOPT's main solve hit its iteration limit, docs/solver_choice.md); the exchange loop
+  with ``offline.refine_solver``.
 """
 
 from __future__ import annotations
