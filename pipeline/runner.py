@@ -64,7 +64,6 @@ class RunResult:
     records: list[StageRecord]
 
 
-
 def _duration(seconds: float) -> str:
     """``0.5 s`` / ``12 s`` / ``2.5 min``."""
     return f"{seconds:.1f} s" if seconds < 10 else f"{seconds:.0f} s" if seconds < 90 else f"{seconds / 60:.1f} min"
@@ -79,6 +78,7 @@ def _typically(stages: dict, order: list[str], conf: Any) -> str:
     unknown = [name for name, t in times.items() if t is None]
     rest = f" plus {', '.join(unknown)} (not measured for this config)" if unknown else ""
     return f"; typically {_duration(sum(known))} on 2 cores{rest}"
+
 
 def plan(requested: list[str], registry: Registry, provided: tuple[str, ...] = ()) -> list[str]:
     """Requested stages plus everything they need, in data-flow order.
