@@ -13,8 +13,8 @@ defaults:
   - experiment: null
 
 # Stages to run; the stages they need are added automatically (model, keypose, offline, validate).
-# The default is the whole card on the embedded robot: typically 2.5 min on 2 cores (offline ~2 min, validate
-# ~20 s, online's one case); stages=[model,keypose] is the 5-second run, offline=paper the paper's own preset.
+# The default is the whole card on the embedded robot: about 3 min on 2 cores (172 s measured: offline ~2-2.5 min,
+# validate ~15 s, online's one case); stages=[model,keypose] is the 5-second run, offline=paper the paper's own preset.
 stages: [model, keypose, offline, validate, online]
 # Recompute stages even when their artefact in the run dir is up to date.
 force: false

@@ -26,8 +26,9 @@ class OfflineStage(Stage):
     summary = "optimal B-spline swing, Eqs. 9-15, verified at 1 kHz"
     work = "swingopt.stages.offline.stage"  # preflight(conf), run(ctx, out); imported when the stage checks or runs
 
-    TYPICAL_S = {"paper": 70.0, "paper_cwc": 115.0}
-    """Measured stage wall time per preset, one start (2026-12-21, 2 cores, quiet machine: docs/solver_choice.md)."""
+    TYPICAL_S = {"paper": 70.0, "paper_cwc": 130.0}
+    """Stage wall time per preset, one start, measured 2026-12-21 on 2 cores, quiet: paper 69 s; paper_cwc 112 s and
+    144 s in two runs (the machine's own spread; docs/solver_choice.md)."""
 
     def typical_s(self, conf: Any) -> float | None:
         off = conf.offline
