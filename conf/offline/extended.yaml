@@ -14,3 +14,9 @@ extra_collision_pairs:        # this swing's racket passes the held left forearm
   - [RACKET, LARM_LINK5]      # LARM_LINK5 at 1.596 s without these pairs); the paper presets do not come near it
   - [RACKET, LARM_LINK6]
   - [RACKET, LARM_LINK7]
+# The screens of paper.yaml lose this preset's swing: with them exchange round 1 hit IPOPT's 300-iteration limit
+# and the 1 kHz check failed by 0.47 m (ZMP), 94 mm (collision), 3 N m (torque). Without them 6 rounds pass
+# (measured 2026-12-21: 12.29 m/s at t_h 1.451 s; five rounds left RACKET-LARM_LINK7 4.3 mm inside the margin).
+collision_screen_m: null
+zmp_screen_m: null
+refinements: 8
