@@ -18,6 +18,7 @@ import swingopt.conf
 from swingopt.pipeline.errors import RobotModelError
 from swingopt.robots.assembly import SWEET_SPOT_FRAME
 from swingopt.robots.racket_ik import solve_racket_ik
+from swingopt.stages.online import arm_kernel
 from swingopt.stages.online.arm_chain import ArmChain
 from swingopt.stages.online.hit_pose import HIT_POSE_STATUSES, HitPoseSolver
 
@@ -120,6 +121,52 @@ def test_chain_jacobian_matches_central_differences(hit):
             fd[:3, i] = (plus.position - minus.position) / (2 * eps)
             fd[3:, i] = _rotation_vector(plus.rotation @ minus.rotation.T) / (2 * eps)
         assert np.abs(kin.jacobian - fd).max() < 1e-7
+
+
+def _task(chain, theta, point, normal, tangents):
+    """The compiled task residual r (5,), its Jacobian, world axes and [-n]x at theta."""
+    return arm_kernel.evaluate(*chain.kernel_arrays(), theta, point, normal, tangents, 2)[:4]
+
+
+def test_task_jacobian_and_curvature_match_central_differences(hit):
+    """The IK's exact Lagrangian Hessian (arm_kernel.curvature: sum_k nu_k d^2 r_k / dtheta^2) against central
+    differences of nu^T J(theta), and the task Jacobian (position rows and the t_i . n rows) against differences of r."""
+    _, _, chain, _, _ = hit
+    rng = np.random.default_rng(11)
+    eps = 1e-6
+    for _ in range(4):
+        theta = rng.uniform(-1.0, 1.0, size=8)
+        point = rng.normal(size=3)
+        normal = rng.normal(size=3)
+        normal /= np.linalg.norm(normal)
+        tangents = arm_kernel.orthonormal_pair(normal)
+        assert np.abs(tangents @ tangents.T - np.eye(2)).max() < 1e-14 and np.abs(tangents @ normal).max() < 1e-14
+        nu = rng.normal(size=5)
+        r, jac, axes, minus_skew = _task(chain, theta, point, normal, tangents)
+        hess = arm_kernel.curvature(jac, axes, minus_skew, nu, tangents)
+        fd_jac, fd_hess = np.zeros((5, 8)), np.zeros((8, 8))
+        for i in range(8):
+            d = np.zeros(8)
+            d[i] = eps
+            plus, minus = _task(chain, theta + d, point, normal, tangents), _task(chain, theta - d, point, normal, tangents)
+            fd_jac[:, i] = (plus[0] - minus[0]) / (2 * eps)
+            fd_hess[:, i] = (nu @ plus[1] - nu @ minus[1]) / (2 * eps)
+        assert np.abs(jac - fd_jac).max() < 1e-8
+        assert np.abs(hess - hess.T).max() == 0.0 and np.abs(hess - fd_hess).max() < 1e-7, np.abs(hess - fd_hess).max()
+
+
+def test_kernel_linear_solve_matches_lapack_and_falls_back_to_least_squares():
+    """arm_kernel._solve (LU with partial pivoting) against numpy's solve, and its minimum-norm least-squares answer
+    for an exactly singular system against np.linalg.lstsq."""
+    rng = np.random.default_rng(5)
+    for n in (5, 13):
+        a, b = rng.normal(size=(n, n)), rng.normal(size=n)
+        assert np.abs(arm_kernel._solve(a, b) - np.linalg.solve(a, b)).max() < 1e-10
+    a = rng.normal(size=(6, 6))
+    a[:, 2] = 0.0  # a zero column: the LU meets an exact zero pivot
+    b = rng.normal(size=6)
+    x = arm_kernel._solve(a, b)
+    assert np.abs(x - np.linalg.lstsq(a, b, rcond=None)[0]).max() < 1e-10 and abs(x[2]) < 1e-15  # no part in the null space
 
 
 def test_chain_rejects_bad_joint_lists_and_shapes(hit):

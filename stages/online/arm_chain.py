@@ -28,6 +28,7 @@ import numpy as np
 
 from swingopt.pipeline.errors import RobotModelError
 from swingopt.robots.model import RobotModel
+from swingopt.stages.online import arm_kernel
 
 __all__ = ["ArmChain", "ArmKinematics"]
 
@@ -247,26 +248,19 @@ class ArmChain:
             raise ValueError(f"theta must have shape ({self.n_joints},) [rad], got {theta.shape}")
         return theta
 
-    def _frames(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """World poses (n, 4, 4) of the joints' child frames and the end frame's pose (4, 4)."""
-        # Rodrigues, R(theta) = I + sin K + (1 - cos) K^2 with K = [a]x, so the local transform's
-        # rotation S R(theta) = S + sin (S K) + (1 - cos) (S K^2), all joints at once
-        local = self._local_template + np.sin(theta)[:, None, None] * self._offset_k + \
-            (1.0 - np.cos(theta))[:, None, None] * self._offset_k2
-        # prefix products poses[i] = local[0] @ ... @ local[i] in log2(n) batched steps (Hillis-Steele)
-        poses = local
-        step = 1
-        while step < len(theta):
-            poses[step:] = poses[:-step] @ poses[step:]
-            step *= 2
-        return poses, poses[-1] @ self._tip
+    def kernel_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The chain as :mod:`~swingopt.stages.online.arm_kernel` takes it: the local transforms' constant, sin and
+        versine parts (n, 4, 4) each (Rodrigues: S R(theta) = S + sin (S K) + (1 - cos) (S K^2) with K = [a]x), the
+        tip transform (4, 4) and the joint axes (n, 3)."""
+        return self._local_template, self._offset_k, self._offset_k2, self._tip, self.axes
 
     def forward(self, theta, with_jacobian: bool = False) -> ArmKinematics:
-        """End-frame pose, and optionally its geometric Jacobian, at arm angles ``theta``.
+        """End-frame pose, and optionally its geometric Jacobian, at arm angles ``theta`` (compiled:
+        :func:`~swingopt.stages.online.arm_kernel.forward`, a few microseconds).
 
         Args:
             theta: (n_joints,) arm joint angles [rad], in :attr:`joint_names` order.
-            with_jacobian: also compute the (6, n_joints) Jacobian.
+            with_jacobian: also return the (6, n_joints) Jacobian.
 
         Returns:
             The :class:`ArmKinematics` of the end frame.
@@ -275,19 +269,8 @@ class ArmChain:
             ValueError: on a wrong ``theta`` shape.
         """
         theta = self._check_theta(theta)
-        poses, end = self._frames(theta)
-        p_end = end[:3, 3]
-        if not with_jacobian:
-            return ArmKinematics(p_end, end[:3, :3])
-        # world joint axes (rotating about a keeps a) and lever arms from each joint origin
-        z = np.matmul(poses[:, :3, :3], self.axes[:, :, None])[:, :, 0]
-        d = p_end - poses[:, :3, 3]
-        jac = np.empty((6, len(theta)))
-        jac[0] = z[:, 1] * d[:, 2] - z[:, 2] * d[:, 1]
-        jac[1] = z[:, 2] * d[:, 0] - z[:, 0] * d[:, 2]
-        jac[2] = z[:, 0] * d[:, 1] - z[:, 1] * d[:, 0]
-        jac[3:] = z.T
-        return ArmKinematics(p_end, end[:3, :3], jac)
+        p_end, r_end, jac = arm_kernel.forward(*self.kernel_arrays(), theta)
+        return ArmKinematics(p_end, r_end, jac if with_jacobian else None)
 
     def forward_many(self, theta: np.ndarray, theta_dot: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """End-frame positions, rotations and velocities at many configurations (batched :meth:`forward`).

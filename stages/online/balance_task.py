@@ -26,6 +26,7 @@ import torch
 from swingopt.robots.assembly import SWEET_SPOT_FRAME
 from swingopt.robots.loader import SwingModel
 from swingopt.stages.online.arm_chain import ArmChain, ArmKinematics
+from swingopt.stages.online.arm_kernel import orthonormal_pair
 from swingopt.stages.online.plan import NORMAL_AXIS, HitState, SwingPlan
 
 
@@ -95,7 +96,7 @@ class HitTask:
         assert kin.jacobian is not None  # asked for
         n = kin.rotation[:, NORMAL_AXIS]
         goal = normal / np.linalg.norm(normal)
-        tangents = _orthonormal_pair(goal)
+        tangents = orthonormal_pair(goal)
         residual = np.concatenate((position - target, tangents @ n))
         # d(t . n)/dtheta_i = t . (z_i x n) = (n x t) . z_i
         jac = np.vstack((kin.jacobian[:3], np.cross(n, tangents) @ kin.jacobian[3:]))
@@ -146,11 +147,3 @@ def speed_gradient(jacobian: np.ndarray, normal: np.ndarray, velocity: np.ndarra
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Column-wise a x b of (3, n) arrays (either may be (3, 1)), without np.cross's per-call overhead."""
     return np.stack((a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]))
-
-
-def _orthonormal_pair(d: np.ndarray) -> np.ndarray:
-    """Two unit vectors (2, 3) orthogonal to unit ``d`` and to each other (as :mod:`.hit_pose`)."""
-    a = np.array([1.0, 0.0, 0.0]) if abs(d[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    t1 = np.cross(d, a)
-    t1 /= np.linalg.norm(t1)
-    return np.stack([t1, np.cross(d, t1)])
