@@ -15,7 +15,8 @@ the physics steps: the updates' work does not depend on them. Each update is tim
 parts: the method's IK and QP, and the reference update (``exact``: the validate builder's window; ``first_order``:
 the first-order window from a recent exact build, whose background builds are timed apart). Printed per method,
 reference update and Delta t: calls, p50 / p99 / max [ms] of IK, QP, IK + QP, the reference update and the whole
-update (wall), and the thread CPU time of IK + QP and of the whole update (wall p99 far above CPU p99: preempted by
+update (wall), and the thread CPU time of the method's whole call (IK + QP and the plan's read-back: the arm's
+hitting pose, the IK's warm start, the planned racket state at t_h) and of the whole update (wall p99 far above CPU p99: preempted by
 other load; on a shared machine the CPU figures are the ones to judge). Targets (issue 9):
 IK + QP p99 <= 1 ms, whole update p99 <= 5 ms (the 200 Hz run real-time).
 
@@ -49,7 +50,7 @@ from swingopt.stages.online.sweep import UNIT, steps
 from swingopt.stages.validate.live import LiveReference
 
 METHOD_CPU: list[float] = []
-"""The thread CPU time of each emulated update's method call (IK + QP) [s], collected by :func:`emulate`."""
+"""The thread CPU time of each emulated update's method call (IK + QP + the plan's read-back) [s], collected by :func:`emulate`."""
 
 
 def sweep_cases(world: CaseWorld, artefact: str | None, limit: int | None) -> list[CaseSpec]:
@@ -107,7 +108,7 @@ def _row(name: str, values: Sequence[float]) -> str:
 def report(label: str, records: list[UpdateRecord], background: list[float], method_cpu: list[float]) -> None:
     """The latency table of one (method, reference update, Delta t)."""
     parts = {"IK": [r.result.ik_time_s for r in records], "QP": [r.result.qp_time_s for r in records],
-             "IK + QP": [r.result.ik_time_s + r.result.qp_time_s for r in records], "IK + QP (CPU)": method_cpu,
+             "IK + QP": [r.result.ik_time_s + r.result.qp_time_s for r in records], "method call (CPU)": method_cpu,
              "IK + QP (applied only)": [r.result.ik_time_s + r.result.qp_time_s for r in records if r.result.applied],
              "reference update": [r.reference_time_s for r in records], "whole update": [r.total_time_s for r in records],
              "whole update (CPU)": [r.cpu_time_s for r in records]}
@@ -118,10 +119,11 @@ def report(label: str, records: list[UpdateRecord], background: list[float], met
     if background:
         print(_row("background exact build", background) + "   (first_order: used exact_latency_s after its start)")
     flagged = sum(r.result.flagged for r in records)
-    for kind, ik_key, whole_key in (("wall", "IK + QP", "whole update"), ("CPU", "IK + QP (CPU)", "whole update (CPU)")):
+    for kind, ik_key, whole_key in (("wall", "IK + QP", "whole update"), ("CPU", "method call (CPU)", "whole update (CPU)")):
         ik_qp = 1e3 * np.percentile(parts[ik_key], 99)
         whole = 1e3 * np.percentile(parts[whole_key], 99)
-        print(f"  {kind}: IK + QP p99 {ik_qp:.3f} ms ({'meets' if ik_qp <= 1.0 else 'misses'} 1 ms), "
+        what = "IK + QP" if kind == "wall" else "method call"
+        print(f"  {kind}: {what} p99 {ik_qp:.3f} ms ({'meets' if ik_qp <= 1.0 else 'misses'} 1 ms), "
               f"whole update p99 {whole:.3f} ms ({'meets' if whole <= 5.0 else 'misses'} 5 ms)")
     print(f"  flagged updates {flagged}")
 

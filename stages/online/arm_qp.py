@@ -45,8 +45,9 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 import scipy.sparse as sparse
@@ -112,7 +113,9 @@ class ArmQPResult:
             reference acceleration at t_c that the modification introduces.
         failed_joints: positions (in the arm's joint order) of the joints whose QP failed (block
             batching finds them by solving each joint alone after the block QP failed: about
-            n_joints more solves, on the failure path only).
+            n_joints more solves, on the failure path only, run when this attribute is first read:
+            the update itself answers within its time, the diagnosis waits for whoever asks).
+        failed: what ``failed_joints`` is read from: the joints, or the deferred diagnosis that finds them.
     """
 
     status: str
@@ -124,7 +127,12 @@ class ArmQPResult:
     equality_residual: float
     bound_violation: float
     acceleration_jump: np.ndarray
-    failed_joints: tuple[int, ...] = ()
+    failed: tuple[int, ...] | Callable[[], tuple[int, ...]] = field(default=(), repr=False)
+
+    @cached_property
+    def failed_joints(self) -> tuple[int, ...]:
+        """See the class docstring (found on first read)."""
+        return self.failed() if callable(self.failed) else self.failed
 
     @property
     def ok(self) -> bool:
@@ -596,8 +604,10 @@ class ArmTrajectoryQP:
             out = self._solver.solve(data)
             if out.status == "optimal":
                 return out.status, out.solver_status, out.solve_time_s, out.x, ()
-            # which joints fail? their own QPs tell (only on this failure path)
-            failed = tuple(int(j) for j in joints if self._solver.solve(_column(data, j)).status != "optimal")
+            # which joints fail? their own QPs tell (only on this failure path, and only when asked)
+            def failed() -> tuple[int, ...]:
+                return tuple(int(j) for j in joints if self._solver.solve(_column(data, j)).status != "optimal")
+
             return out.status, out.solver_status, out.solve_time_s, None, failed
         x = np.zeros((len(data.structure.active), self.n_joints))
         texts: list[str] = []

@@ -100,7 +100,9 @@ class SwingPlan:
         theta, theta_dot = lb.values(self.hit_time, s, 0) @ pts, lb.values(self.hit_time, s, 1) @ pts
         kin = self.chain.forward(theta, with_jacobian=True)
         assert kin.jacobian is not None  # asked for
-        v = self.base_twist[:3] + np.cross(self.base_twist[3:], kin.position - self.base_origin) + kin.jacobian[:3] @ theta_dot
+        wx, wy, wz = self.base_twist[3:].tolist()  # the base's angular velocity w; w x d without np.cross's overhead
+        dx, dy, dz = (kin.position - self.base_origin).tolist()
+        v = self.base_twist[:3] + np.array([wy * dz - wz * dy, wz * dx - wx * dz, wx * dy - wy * dx]) + kin.jacobian[:3] @ theta_dot
         n = kin.rotation[:, NORMAL_AXIS]
         return HitState(kin.position, n, float(n @ v) * self.time_scale)
 
