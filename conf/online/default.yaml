@@ -7,10 +7,9 @@ methods: [paper]            # paper: racket-arm IK (Eq. 16) + per-joint QP (Eqs.
 delta_r_m_s: [0.0, -0.2]    # the single case's [delta r_x, delta r_z] [m/s] (the paper's Figs. 11, 13, 14)
 update_period_s: 0.065      # delta t (paper: 0.065 s; 0.005 s is 200 Hz)
 stop_before_hit_s: 0.166    # t_h - t_end (paper: 1.596 - 1.43 s); t_end must lie in (0, t_h)
-ik_max_iterations: 50       # the paper method's IK iterations per update. 4 is a real-time budget (every IK that succeeded in
-                            # the paper_cwc sweep took <= 3 with the first-order warm start; its p99 drops from ~20-iteration
-                            # failures), but a target out of reach with the normal kept then ends ik_not_converged, not
-                            # ik_out_of_reach (the stall that names it takes ~20 iterations)
+ik_max_iterations: 50       # the paper method's IK iterations per update (every IK that succeeded in the paper_cwc sweep took
+                            # <= 3 with the first-order warm start; a target out of reach with the normal kept is named
+                            # ik_out_of_reach after its residual stalls, 18-50 iterations: 0.2-0.5 ms compiled)
 qp_backend: daqp            # daqp (dense dual active set, ~0.03 ms a solve) | clarabel (direct, ~1.5 ms) | cvxpy (DPP + Clarabel)
 qp_batching: block          # block (one block-diagonal QP for the 8 arm joints) | per_joint
 reference_update: exact     # exact: the validate stage's build of each window (70-130 ms an update: the judge of every
