@@ -482,6 +482,111 @@ def _move(theta, step, alpha, block, lower, upper):  # pragma: no cover
     return new
 
 
+_STEPPED, _POLISHED, _MET, _NO_PROGRESS = 0, 1, 2, 3
+"""Outcomes of :func:`_sqp_step`: a step taken; converged at the polished point; converged at the current iterate; no
+step length lowers the merit (restore the task next)."""
+_GOING, _BACK_TO_SQP, _STALLED_HERE, _STALLED_AT_TRIAL = 0, 1, 2, 3
+"""Outcomes of :func:`_restoration_step`: go on restoring; the task restored (SQP steps next); the residual
+stationary at the current iterate or at the accepted trial."""
+
+
+@njit(**_JIT)
+def _iterate(chain, task, theta):  # pragma: no cover
+    """The iterate at ``theta``: (theta, r, J, world axes, [-n]x, position error, normal angle, |r|_1, max |r_i|)."""
+    template, rot_k, rot_k2, tip, axes = chain
+    point, normal, tangents, normal_axis = task
+    r, jac, wax, msk, perr, ang, l1, largest = evaluate(template, rot_k, rot_k2, tip, axes, theta, point, normal,
+                                                        tangents, normal_axis)
+    return theta, r, jac, wax, msk, perr, ang, l1, largest
+
+
+@njit(**_JIT)
+def _meets(s, position_tolerance, normal_tolerance):  # pragma: no cover
+    return s[5] <= position_tolerance and s[6] <= normal_tolerance
+
+
+@njit(**_JIT)
+def _sqp_step(chain, task, lower, upper, limits, settings, ref, s, held, nu, have_nu, rho):  # pragma: no cover
+    """One SQP step with the posture and l1-merit backtracking from the iterate ``s``; ``held`` is updated in place.
+
+    Returns:
+        (outcome, iterate, nu, have_nu, rho): the outcome (:data:`_STEPPED` ...), the new iterate (the polished one,
+        the accepted trial, or ``s``), the task multipliers and whether they hold, the merit's weight.
+    """
+    position_tolerance, normal_tolerance, step_tolerance, step_limit = settings
+    theta, r, jac, wax, msk, perr, ang, l1, largest = s
+    e = _axpy(theta, -1.0, ref)
+    while True:  # the step's QP over the joints not held; release limits that pull
+        step, nu_new, grad = _kkt_step(jac, wax, msk, r, e, held, nu, have_nu, task[2])
+        release = _wrong_limit(held, grad) if limits else -1
+        if release < 0:
+            break
+        held[release] = 0
+    big = _largest_magnitude(step)
+    if big <= step_tolerance:  # posture stationary, limits hold: polish and stop
+        polished = _axpy(theta, 1.0, step)
+        if _within(polished, lower, upper):
+            final = _iterate(chain, task, polished)
+            if _meets(final, position_tolerance, normal_tolerance):  # the last Newton step, checked
+                return _POLISHED, final, nu_new, True, rho
+        if _meets(s, position_tolerance, normal_tolerance):
+            return _MET, s, nu_new, True, rho
+    rho = max(rho, 1.5 * _largest_magnitude(nu_new) + 1e-6)
+    # Armijo backtracking on the l1 merit 1/2 |e|^2 + rho |r|_1 along the step (J x = -r)
+    merit = 0.5 * _dot(e, e) + rho * l1
+    slope = _dot(e, step) - rho * l1
+    alpha_max, block = _ratio(theta, step, big, lower, upper, step_limit)
+    alpha = alpha_max
+    for _ in range(_BACKTRACKS):
+        trial = _iterate(chain, task, _move(theta, step, alpha, block if alpha == alpha_max else -1, lower, upper))
+        et = _axpy(trial[0], -1.0, ref)
+        merit_trial = 0.5 * _dot(et, et) + rho * trial[7]
+        if merit_trial <= merit + 1e-4 * alpha * slope or (merit_trial <= merit and trial[8] < NEWTON_REGION):
+            if block >= 0 and alpha == alpha_max:  # the step stopped at a limit: hold it there
+                held[block] = 1 if step[block] > 0 else -1
+                return _STEPPED, trial, nu_new, False, rho
+            return _STEPPED, trial, nu_new, True, rho
+        alpha *= 0.5
+        block = -1
+    return _NO_PROGRESS, s, nu_new, False, rho
+
+
+@njit(**_JIT)
+def _restoration_step(chain, task, lower, upper, limits, settings, s, held, mu, lm_phi, n_phi):  # pragma: no cover
+    """One Levenberg-Marquardt step on the task alone from ``s`` (damping ``mu``); ``held`` and ``lm_phi`` (||r||^2
+    after each accepted step, ``n_phi`` of them) are updated in place.
+
+    Returns:
+        (outcome, iterate, mu, n_phi): the outcome (:data:`_GOING` ...), the iterate to go on from (or to return).
+    """
+    theta, r, jac = s[0], s[1], s[2]
+    release = _wrong_limit(held, _tv(jac, r)) if limits else -1
+    if release >= 0:  # the task's least-squares descent leaves this limit
+        held[release] = 0
+    free = _free_joints(held)
+    jf = _columns(jac, free)
+    step = np.zeros(theta.shape[0])
+    step_f = _tv(jf, _solve(_gram(jf, mu), r))
+    for c in range(free.shape[0]):
+        step[free[c]] = -step_f[c]
+    alpha, block = _ratio(theta, step, _largest_magnitude(step), lower, upper, settings[3])
+    trial = _iterate(chain, task, _move(theta, step, alpha, block, lower, upper))
+    phi_new = _dot(trial[1], trial[1])
+    if phi_new < _dot(r, r) or alpha == 0.0:
+        if block >= 0:
+            held[block] = 1 if step[block] > 0 else -1
+        lm_phi[n_phi] = phi_new
+        n_phi += 1
+        if trial[8] < _RESTORED:
+            return _BACK_TO_SQP, trial, 0.0, n_phi  # back to SQP steps with the posture
+        stalled = n_phi > _SLOW_STEPS and phi_new > 0.98 * lm_phi[n_phi - 1 - _SLOW_STEPS]
+        if stalled or _least_squares_stationary(trial[2], trial[1], held, 1e-6):
+            return _STALLED_AT_TRIAL, trial, mu, n_phi
+        return _GOING, trial, max(mu * 0.1, _MU_MIN), n_phi
+    mu *= 10.0
+    return (_STALLED_HERE if mu > _STALL_MU else _GOING), s, mu, n_phi
+
+
 @njit(**_JIT)
 def newton(template, rot_k, rot_k2, tip, axes, ref, start, point, normal, tangents, lower, upper, limits,
            position_tolerance, normal_tolerance, step_tolerance, max_iterations, step_limit, normal_axis):  # pragma: no cover
@@ -500,98 +605,38 @@ def newton(template, rot_k, rot_k2, tip, axes, ref, start, point, normal, tangen
                 held[i] = -1
             elif start[i] >= upper[i]:
                 held[i] = 1
-    theta = start.copy()
-    r, jac, wax, msk, perr, ang, l1, largest = evaluate(template, rot_k, rot_k2, tip, axes, theta, point, normal,
-                                                        tangents, normal_axis)
-    best_l1, mu, rho, slow, it = l1, 0.0, 0.0, 0, 0
+    chain = (template, rot_k, rot_k2, tip, axes)
+    task = (point, normal, tangents, normal_axis)
+    settings = (position_tolerance, normal_tolerance, step_tolerance, step_limit)
+    s = _iterate(chain, task, start.copy())
+    best_l1, mu, rho, slow, it = s[7], 0.0, 0.0, 0, 0
     nu = np.zeros(5)
     have_nu = False
     lm_phi = np.empty(max_iterations + 1)
     n_phi = 0
     while it < max_iterations:
         it += 1
-        if mu == 0.0:  # ---- SQP step with the posture, l1-merit backtracking
-            e = _axpy(theta, -1.0, ref)
-            while True:  # the step's QP over the joints not held; release limits that pull
-                step, nu_new, grad = _kkt_step(jac, wax, msk, r, e, held, nu, have_nu, tangents)
-                release = _wrong_limit(held, grad) if limits else -1
-                if release < 0:
-                    break
-                held[release] = 0
-            nu, have_nu = nu_new, True
-            big = _largest_magnitude(step)
-            if big <= step_tolerance:  # posture stationary, limits hold: polish and stop
-                polished = _axpy(theta, 1.0, step)
-                if _within(polished, lower, upper):
-                    _, _, _, _, p_perr, p_ang, _, _ = evaluate(template, rot_k, rot_k2, tip, axes, polished, point,
-                                                               normal, tangents, normal_axis)
-                    if p_perr <= position_tolerance and p_ang <= normal_tolerance:  # the last Newton step, checked
-                        return polished, p_perr, p_ang, True, False, it, held, jac, True
-                if perr <= position_tolerance and ang <= normal_tolerance:
-                    return theta, perr, ang, True, False, it, held, jac, True
-            rho = max(rho, 1.5 * _largest_magnitude(nu) + 1e-6)
-            # Armijo backtracking on the l1 merit 1/2 |e|^2 + rho |r|_1 along the step (J x = -r)
-            merit = 0.5 * _dot(e, e) + rho * l1
-            slope = _dot(e, step) - rho * l1
-            alpha_max, block = _ratio(theta, step, big, lower, upper, step_limit)
-            alpha = alpha_max
-            accepted = False
-            for _ in range(_BACKTRACKS):
-                t_theta = _move(theta, step, alpha, block if alpha == alpha_max else -1, lower, upper)
-                t_r, t_jac, t_wax, t_msk, t_perr, t_ang, t_l1, t_largest = evaluate(
-                    template, rot_k, rot_k2, tip, axes, t_theta, point, normal, tangents, normal_axis)
-                et = _axpy(t_theta, -1.0, ref)
-                merit_trial = 0.5 * _dot(et, et) + rho * t_l1
-                if merit_trial <= merit + 1e-4 * alpha * slope or (merit_trial <= merit and t_largest < NEWTON_REGION):
-                    accepted = True
-                    break
-                alpha *= 0.5
-                block = -1
-            if not accepted:  # no progress along the SQP step: restore the task first
-                mu, have_nu = _MU_START, False
+        if mu == 0.0:
+            outcome, t, nu, have_nu, rho = _sqp_step(chain, task, lower, upper, limits, settings, ref, s, held, nu, have_nu, rho)
+            if outcome == _POLISHED:  # with the Jacobian of the iterate it was polished from
+                return t[0], t[5], t[6], True, False, it, held, s[2], True
+            if outcome == _MET:
+                return s[0], s[5], s[6], True, False, it, held, s[2], True
+            if outcome == _NO_PROGRESS:  # no progress along the SQP step: restore the task first
+                mu = _MU_START
                 continue
-            if block >= 0 and alpha == alpha_max:
-                held[block] = 1 if step[block] > 0 else -1
-                have_nu = False
-            theta, r, jac, wax, msk, perr, ang, l1, largest = t_theta, t_r, t_jac, t_wax, t_msk, t_perr, t_ang, t_l1, t_largest
-            if l1 < 0.5 * best_l1:
-                best_l1, slow = l1, 0
+            s = t
+            if s[7] < 0.5 * best_l1:
+                best_l1, slow = s[7], 0
             else:
                 slow += 1
-                if slow >= _SLOW_STEPS and largest > _RESTORED:
+                if slow >= _SLOW_STEPS and s[8] > _RESTORED:
                     # the merit trades task for posture: the target may be out of reach; restore
                     mu, have_nu, slow, n_phi = _MU_START, False, 0, 0
-        else:  # ---- Levenberg-Marquardt step on the task alone
-            release = _wrong_limit(held, _tv(jac, r)) if limits else -1
-            if release >= 0:  # the task's least-squares descent leaves this limit
-                held[release] = 0
-            free = _free_joints(held)
-            jf = _columns(jac, free)
-            step = np.zeros(n)
-            step_f = _tv(jf, _solve(_gram(jf, mu), r))
-            for c in range(free.shape[0]):
-                step[free[c]] = -step_f[c]
-            big = _largest_magnitude(step)
-            alpha, block = _ratio(theta, step, big, lower, upper, step_limit)
-            t_theta = _move(theta, step, alpha, block, lower, upper)
-            t_r, t_jac, t_wax, t_msk, t_perr, t_ang, t_l1, t_largest = evaluate(
-                template, rot_k, rot_k2, tip, axes, t_theta, point, normal, tangents, normal_axis)
-            phi_new = _dot(t_r, t_r)
-            if phi_new < _dot(r, r) or alpha == 0.0:
-                if block >= 0:
-                    held[block] = 1 if step[block] > 0 else -1
-                theta, r, jac, wax, msk, perr, ang, l1, largest = t_theta, t_r, t_jac, t_wax, t_msk, t_perr, t_ang, t_l1, t_largest
-                lm_phi[n_phi] = phi_new
-                n_phi += 1
-                if largest < _RESTORED:
-                    mu, best_l1, slow = 0.0, l1, 0  # back to SQP steps with the posture
-                else:
-                    mu = max(mu * 0.1, _MU_MIN)
-                    stalled = n_phi > _SLOW_STEPS and phi_new > 0.98 * lm_phi[n_phi - 1 - _SLOW_STEPS]
-                    if stalled or _least_squares_stationary(jac, r, held, 1e-6):
-                        return theta, perr, ang, False, True, it, held, jac, True
-            else:
-                mu *= 10.0
-                if mu > _STALL_MU:
-                    return theta, perr, ang, False, True, it, held, jac, True
-    return theta, perr, ang, False, _least_squares_stationary(jac, r, held, 1e-3), it, held, jac, True
+        else:
+            outcome, s, mu, n_phi = _restoration_step(chain, task, lower, upper, limits, settings, s, held, mu, lm_phi, n_phi)
+            if outcome == _BACK_TO_SQP:
+                best_l1, slow = s[7], 0
+            elif outcome != _GOING:
+                return s[0], s[5], s[6], False, True, it, held, s[2], True
+    return s[0], s[5], s[6], False, _least_squares_stationary(s[2], s[1], held, 1e-3), it, held, s[2], True
