@@ -133,10 +133,12 @@ class SolverError(SwingoptError):
         solver: solver name (e.g. ``CLARABEL``).
         status: the solver's own status string.
         detail: the constraint family, time or joint with the worst violation, when known.
+        family: the hard constraint family that the solved swing violates on the dense check (the solver itself may
+            report success), or None when the solver failed.
     """
 
-    def __init__(self, solver: str, status: str, detail: str = "") -> None:
-        self.solver, self.status, self.detail = solver, status, detail
+    def __init__(self, solver: str, status: str, detail: str = "", family: str | None = None) -> None:
+        self.solver, self.status, self.detail, self.family = solver, status, detail, family
         super().__init__(f"solver {solver} ended with status '{status}'{_detail(detail, ': {}')}")
 
 

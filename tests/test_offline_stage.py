@@ -227,3 +227,28 @@ def test_unmet_constraint_fails_with_the_margin_table(tmp_path):
     assert "solver slsqp ended with status 'Iteration limit reached': hard constraint" in proc.stderr
     assert "family" in proc.stderr and "worst margin" in proc.stderr and " NO " in proc.stderr
     assert not (run / "offline.mcap").exists()
+
+
+def test_a_swing_failing_the_dense_check_names_its_family_apart_from_the_solver_status():
+    """accept(): a violated hard margin raises SolverError with the family (what a pattern cell's cause names) beside
+    the last solve's own status, even when that solve succeeded; soft families and passing hard ones do not raise."""
+    from swingopt.stages.offline.messages import FamilyMargin
+    from swingopt.stages.offline.stage import accept
+    from swingopt.stages.patterns.cell import _solve_cause
+
+    def margin(name, value, hard=True):
+        return FamilyMargin(name=name, quantity="distance", worst_margin=value, unit="m", tolerance=1e-3, where="A-B", time_s=1.5,
+                            ok=value >= -1e-3, hard=hard)
+
+    class _Solution:
+        warnings: list = []
+        results: list = []
+        last = type("Run", (), {"solver": "casadi_ipopt", "status": "IPOPT (casadi) Solve_Succeeded"})()
+
+    log = logging.getLogger("test")
+    accept(_Solution(), [margin("collision", 0.01), margin("zmp", -0.5, hard=False)], 1000.0, log)  # nothing violated: no raise
+    with pytest.raises(SolverError) as info:
+        accept(_Solution(), [margin("zmp", 0.02), margin("collision", -4.2e-3)], 1000.0, log)
+    assert info.value.family == "collision" and info.value.status == "IPOPT (casadi) Solve_Succeeded"
+    assert _solve_cause(info.value) == "dense check: collision after casadi_ipopt: IPOPT (casadi) Solve_Succeeded"
+    assert _solve_cause(SolverError("snopt", "raised RuntimeError")) == "snopt: raised RuntimeError"

@@ -110,7 +110,7 @@ def accept(solution: Solution, margins: list[FamilyMargin], rate_hz: float, log:
         raise SolverError(last.solver, last.status,
                           f"hard constraint '{worst.name}' violated on the {rate_hz:.0f} Hz grid: margin {worst.worst_margin:.3e} "
                           f"{worst.unit} at {worst.where}, t = {worst.time_s} s (tolerance {worst.tolerance:g})\n"
-                          f"{margin_table(margins)}{notes}")
+                          f"{margin_table(margins)}{notes}", family=worst.name)
     if solution.warnings:
         log.warning("offline: %d of %d solves reported no success, but the swing passes the %.0f Hz check: written with success = false "
                     "in /offline/solver", len(solution.warnings), len(solution.results), rate_hz)

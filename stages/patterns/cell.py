@@ -4,8 +4,8 @@
 poses and the soles: the offline stage's own :func:`~swingopt.stages.offline.stage.load_inputs`), so nothing but
 plain data passes between cells, and every PyBullet run opens its own client. Each step may end the cell with a
 result, never an exception: an out-of-reach target is ``ik_failed`` with the IK status, a family that cannot be met
-``infeasible``, a solve that fails the dense check ``solve_failed`` with the solver's status, a run that fails
-``validate_failed`` with the validator's cause. The centre cell's swing is the base swing of ``offline.mcap`` (the
+``infeasible``, a solve that fails ``solve_failed`` with the family the dense check refused and the solver's status
+(:func:`_solve_cause`), a run that fails ``validate_failed`` with the validator's cause. The centre cell's swing is the base swing of ``offline.mcap`` (the
 same problem: nothing to solve); it is validated like the others.
 """
 
@@ -192,7 +192,7 @@ def _run_cell(
         return CellOutcome(_pattern(grid, index, hp, "infeasible", e.family, str(e), t0, start_from=start_from, source=source), None)
     except SolverError as e:
         return CellOutcome(
-            _pattern(grid, index, hp, "solve_failed", f"{e.solver}: {e.status}", str(e), t0, start_from=start_from, source=source), None
+            _pattern(grid, index, hp, "solve_failed", _solve_cause(e), str(e), t0, start_from=start_from, source=source), None
         )
     solved_at = time.perf_counter()
     if not pc.validate:
@@ -205,3 +205,11 @@ def _run_cell(
     status, cause = ("success", None) if vd.success else ("validate_failed", vd.cause)
     pattern = _pattern(grid, index, hp, status, cause, vd.detail, t0, swing, start_from, sm=sm, validation=validation)
     return CellOutcome(replace(pattern, solve_time_s=solved_at - t0), swing.start)  # the validation's wall time is its own
+
+
+def _solve_cause(e: SolverError) -> str:
+    """A failed solve's cause: the hard family the dense check refused and the last solver's own status (``dense check:
+    collision after casadi_ipopt: IPOPT (casadi) Solve_Succeeded``: the solver may have succeeded on its sample grid),
+    or the solver's status alone when it raised."""
+    solver = f"{e.solver}: {e.status}"
+    return f"dense check: {e.family} after {solver}" if e.family else solver
