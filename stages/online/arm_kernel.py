@@ -3,8 +3,9 @@
 :class:`~swingopt.stages.online.hit_pose.HitPoseSolver` runs at control rate inside the PyBullet loop (issue 9: IK + QP
 within 1 ms at p99). Written with numpy, one Newton iteration of the 8-joint arm cost about 0.15 ms, nearly all of it
 the overhead of some hundred small-array calls; a target out of reach, which is only certain after the residual stalls
-(20-50 iterations), then cost 3-10 ms. Here the same algorithm runs as compiled loops over the joints (about 5 us per
-iteration on this machine: ``python benchmarks/online_update.py``). The method, its statuses and its constants are
+(18-50 iterations), then cost 2-10 ms. Here the same algorithm runs as compiled loops over the joints (5-10 us per
+iteration on this machine; a whole solve 0.06-0.12 ms when it succeeds, 0.2-0.5 ms when it stalls:
+``python benchmarks/online_ik.py``). The method, its statuses and its constants are
 documented in :mod:`swingopt.stages.online.hit_pose`; this module only holds the arithmetic, function by function
 in the order of that docstring.
 
@@ -13,8 +14,8 @@ Conventions: ``n`` arm joints; a chain is given by the arrays of
 transforms' constant, sin and versine parts; ``tip``: (4, 4); ``axes``: (n, 3)); angles [rad], positions [m]; the task
 residual r (5,) is ``[p(theta) - point; t_1 . n(theta); t_2 . n(theta)]`` with its Jacobian (5, n).
 
-Compiled on first use and cached on disk (``cache=True``: a fresh clone compiles once, in about 10 s; every later
-process loads it in well under a second). ``error_model="numpy"``: a division by zero gives inf, as in numpy.
+Compiled on first use and cached on disk (``cache=True``: a fresh clone compiles once, in 20-25 s on this machine;
+every later process loads it in about 0.5 s). ``error_model="numpy"``: a division by zero gives inf, as in numpy.
 """
 
 from __future__ import annotations
@@ -38,7 +39,7 @@ _SLOW_STEPS = 5
 _MIN_CURVATURE = 0.1
 
 # Small dense helpers as plain loops: numba compiles a loop in a fraction of the time an array expression or a
-# numpy routine takes (the whole module compiles in about 10 s instead of 40 s), and at these sizes they run as fast.
+# numpy routine takes (the whole module compiles in about 20 s instead of 40 s), and at these sizes they run as fast.
 
 
 @njit(**_JIT)
