@@ -20,9 +20,9 @@ Each update at t_c, for the target (r, n):
    must end at least min(its value, :data:`HEADROOM`): a row already below it may not get worse;
 3. screening: the first QP holds only the rows active at the previous update's optimum and those the task's own
    step (the optimum without any row) violates (:data:`WORKING_SET`; or every row below its :data:`SCREEN`
-   threshold); every row after t_c is checked at the solution, the violated ones join and the QP is solved again
-   (at most :data:`MAX_ROUNDS` solves: ``qp_rows_violated`` beyond), so no screened-out row ends violated in the
-   linearised model;
+   threshold), of the violated ones the :data:`ROW_BATCH` most violated; every row after t_c is checked at the
+   solution, the most violated of the violated ones join and the QP is solved again (at most :data:`MAX_ROUNDS`
+   solves: ``qp_rows_violated`` beyond), so no screened-out row ends violated in the linearised model;
 4. the QP (:mod:`.balance_qp`, DAQP by default: :data:`QP_BACKEND`):
    min sum_j w_j |S (P_j + Delta P_j - P_j^0)|^2 (the whole modification of
    the control points active from t_c on, from the offline plan P^0: the plan stays near its linearisation;
@@ -82,8 +82,13 @@ TRUST_REGION = 0.25
 """|y_i| per update [rad]."""
 REGULARISATION = 1e-6
 """Weight of ||y||^2 (the control points before t_c, free otherwise)."""
-MAX_ROUNDS = 6
+MAX_ROUNDS = 16
 """QP solves per update (the first, and those with the rows the check found violated)."""
+ROW_BATCH: int | None = 60
+"""At most this many violated rows join the QP per solve, the most violated first (the violation over the family's
+:data:`SCREEN` scale), beside the rows active at the previous update; None: every violated row at once. DAQP's work
+grows with the rows it holds times its iterations (one most-violated search over all rows per iteration): the first
+QP of a large target step held 575-1431 rows and took 5-9 ms a solve, 17-21 ms an update."""
 CHECK_TOLERANCE = 1e-7
 """A row counts as violated below its requirement by more than this."""
 MOVABLE = 1e-9
@@ -404,8 +409,8 @@ class BalanceModifier:
         h_e, h_c = ub.hessian_inverse @ qp.eq_matrix.T, ub.hessian_inverse @ qp.linear  # qp.hessian is ub.hessian
         lam = np.linalg.solve(qp.eq_matrix @ h_e, qp.eq_rhs + qp.eq_matrix @ h_c)
         y = h_e @ lam - h_c
-        active = ub.rows.change(self._step(ub, y), self._samples) < need - CHECK_TOLERANCE
-        return active | self._last_active[ub.rows.ids]
+        change = ub.rows.change(self._step(ub, y), self._samples)
+        return _most_violated(need - change, ub.screen, change < need - CHECK_TOLERANCE) | self._last_active[ub.rows.ids]
 
     def _step(self, ub: UpdateBasis, y: np.ndarray) -> np.ndarray:
         """vec(Delta Z) over (column, free) of reduced coordinates y."""
@@ -428,11 +433,12 @@ class BalanceModifier:
             self._last_qp = (qp, rows)
             if sol.status != "optimal" or sol.y is None:
                 return sol, None
-            violated = (ub.rows.change(self._step(ub, sol.y), self._samples) < need - CHECK_TOLERANCE) & ~active
+            change = ub.rows.change(self._step(ub, sol.y), self._samples)
+            violated = (change < need - CHECK_TOLERANCE) & ~active
             if not violated.any():
                 self._remember(sol, ub, rows, len(qp.eq_rhs))
                 return sol, sol.y
-            active |= violated
+            active |= _most_violated(need - change, ub.screen, violated)
             hint = np.zeros_like(hint)
             hint[rows[self._binding(sol, len(rows), len(qp.eq_rhs))]] = True
             if sol.dual is not None:
@@ -487,3 +493,15 @@ class BalanceModifier:
         """The current plan's racket at t_h."""
         theta, theta_dot = _chain_state(self.plan, self._ctrl, self.model.task.columns, self._basis)
         return self.model.task.hit_state(theta, theta_dot)
+
+
+def _most_violated(deficit: np.ndarray, scale: np.ndarray, violated: np.ndarray) -> np.ndarray:
+    """(R',) bool: of the ``violated`` rows, the :data:`ROW_BATCH` whose ``deficit`` (requirement minus value) is
+    largest over their family's ``scale`` (1 where it is 0); all of them when there are no more."""
+    idx = np.flatnonzero(violated)
+    if ROW_BATCH is None or len(idx) <= ROW_BATCH:
+        return violated
+    weight = deficit[idx] / np.where(scale[idx] > 0.0, scale[idx], 1.0)
+    out = np.zeros_like(violated)
+    out[idx[np.argpartition(-weight, ROW_BATCH)[:ROW_BATCH]]] = True
+    return out
