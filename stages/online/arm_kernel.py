@@ -641,3 +641,56 @@ def newton(template, rot_k, rot_k2, tip, axes, ref, start, point, normal, tangen
             elif outcome != _GOING:
                 return s[0], s[5], s[6], False, True, it, held, s[2], True
     return s[0], s[5], s[6], False, _least_squares_stationary(s[2], s[1], held, 1e-3), it, held, s[2], True
+
+
+UNCHANGED, BEYOND_REACH, CONVERGED, STALLED, NOT_CONVERGED, JOINT_LIMIT = 0, 1, 2, 3, 4, 5
+"""Outcomes of :func:`hit_pose_search` (hit_pose.py's statuses: ``ok`` for the first and the third,
+``out_of_reach`` for the second and the fourth, ``not_converged``, ``joint_limit``)."""
+
+
+@njit(**_JIT)
+def hit_pose_search(template, rot_k, rot_k2, tip, axes, ref, start, point, normal, lower, upper, reach,
+                    position_tolerance, normal_tolerance, step_tolerance, max_iterations, step_limit,
+                    normal_axis):  # pragma: no cover
+    """A whole :meth:`HitPoseSolver.solve` after its argument checks, in one compiled call: ``ref`` (theta_h) itself
+    when it meets the target, no iterations when the target is beyond the stretched chain (``reach`` [m] from the
+    first joint), else :func:`newton` within the limits from ``start`` clipped into them, and, when that stalls with a
+    limit held, :func:`newton` without limits from ``start`` (does the target need a joint beyond its limits?).
+
+    Returns:
+        (outcome, theta (n,), position error [m], normal angle [rad], iterations, held (n,) int8, Jacobian (5, n),
+        whether the Jacobian is set): the outcome one of :data:`UNCHANGED` ... :data:`JOINT_LIMIT`.
+    """
+    n = ref.shape[0]
+    tangents = orthonormal_pair(normal)
+    nothing = np.zeros((5, n))
+    held = np.zeros(n, dtype=np.int8)
+    chain, task = (template, rot_k, rot_k2, tip, axes), (point, normal, tangents, normal_axis)
+    if _within(ref, lower, upper):
+        here = _iterate(chain, task, ref.copy())
+        if _meets(here, position_tolerance, normal_tolerance):  # theta_h meets the target: Delta theta_h = 0
+            return UNCHANGED, here[0], here[5], here[6], 0, held, nothing, False
+    gap = 0.0
+    for a in range(3):
+        gap += (point[a] - template[0, a, 3]) ** 2
+    clipped = np.minimum(np.maximum(start, lower), upper)
+    if math.sqrt(gap) - reach > position_tolerance:  # farther than the stretched chain: no iterations needed
+        s = _iterate(chain, task, clipped)
+        return BEYOND_REACH, s[0], s[5], s[6], 0, held, nothing, False
+    theta, perr, ang, converged, stalled, iterations, held, jac, _ = newton(
+        template, rot_k, rot_k2, tip, axes, ref, clipped, point, normal, tangents, lower, upper, True,
+        position_tolerance, normal_tolerance, step_tolerance, max_iterations, step_limit, normal_axis)
+    if converged:
+        return CONVERGED, theta, perr, ang, iterations, held, jac, True
+    if not stalled:
+        return NOT_CONVERGED, theta, perr, ang, iterations, held, jac, True
+    outcome = STALLED
+    if np.any(held != 0):
+        free = np.full(n, np.inf)
+        unlimited = newton(template, rot_k, rot_k2, tip, axes, ref, start.copy(), point, normal, tangents, -free, free,
+                           False, position_tolerance, normal_tolerance, step_tolerance, max_iterations, step_limit,
+                           normal_axis)
+        iterations += unlimited[5]
+        if unlimited[3]:
+            outcome = JOINT_LIMIT
+    return outcome, theta, perr, ang, iterations, held, jac, True

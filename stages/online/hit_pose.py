@@ -74,6 +74,9 @@ __all__ = ["HIT_POSE_STATUSES", "HitPoseResult", "HitPoseSolver", "NEWTON_REGION
 
 HIT_POSE_STATUSES = ("ok", "out_of_reach", "joint_limit", "not_converged")
 """Every value :attr:`HitPoseResult.status` takes."""
+_STATUS = {arm_kernel.UNCHANGED: "ok", arm_kernel.BEYOND_REACH: "out_of_reach", arm_kernel.CONVERGED: "ok",
+           arm_kernel.STALLED: "out_of_reach", arm_kernel.NOT_CONVERGED: "not_converged", arm_kernel.JOINT_LIMIT: "joint_limit"}
+"""The status of each outcome of :func:`arm_kernel.hit_pose_search`."""
 
 NEWTON_REGION = arm_kernel.NEWTON_REGION
 """A step that leaves every task residual below this [m, rad] is taken on any decrease of the
@@ -177,7 +180,6 @@ class HitPoseSolver:
         self._index = {name: i for i, name in enumerate(chain.joint_names)}
         self._arrays = chain.kernel_arrays()
         self._reach_m = chain.reach_m
-        self._free_lower, self._free_upper = np.full(n, -np.inf), np.full(n, np.inf)
 
     # ------------------------------------------------------------------ public
     def solve(self, hit_pose, target_position, target_normal, initial_guess=None) -> HitPoseResult:
@@ -207,43 +209,19 @@ class HitPoseSolver:
             raise ValueError("target_normal must be a non-zero direction")
         normal = normal / norm
         start = ref if initial_guess is None else _vector(initial_guess, n, "initial_guess")
-        tangents = arm_kernel.orthonormal_pair(normal)
-        offset = point - self.chain.root_origin
-        gap = math.sqrt(float(offset @ offset)) - self._reach_m
-        if bool(((ref >= self.lower) & (ref <= self.upper)).all()):
-            _, _, _, _, position_error, normal_angle, _, _ = self._evaluate(ref, point, normal, tangents)
-            if self._meets(position_error, normal_angle):  # theta_h meets the target: the optimum is theta_h, Delta 0
-                theta = ref.copy()
-                theta.setflags(write=False)
-                delta = np.zeros(n)
-                delta.setflags(write=False)
-                return HitPoseResult("ok", theta, delta, position_error, normal_angle, 0, time.perf_counter() - t0)
-        if gap > self.position_tolerance_m:  # farther than the stretched chain: no iterations needed
-            theta = np.clip(start, self.lower, self.upper)
-            _, _, _, _, position_error, normal_angle, _, _ = self._evaluate(theta, point, normal, tangents)
-            theta.setflags(write=False)
-            delta = theta - ref
-            delta.setflags(write=False)
-            return HitPoseResult("out_of_reach", theta, delta, position_error, normal_angle, 0, time.perf_counter() - t0)
-
-        theta, position_error, normal_angle, converged, stalled, iterations, held, jac, _ = self._newton(
-            ref, np.clip(start, self.lower, self.upper), point, normal, tangents, limits=True)
-        if converged:
-            status = "ok"
+        outcome, theta, position_error, normal_angle, iterations, held, jac, has_jac = arm_kernel.hit_pose_search(
+            *self._arrays, ref, start, point, normal, self.lower, self.upper, self._reach_m, self.position_tolerance_m,
+            self.normal_tolerance_rad, self.step_tolerance_rad, self.max_iterations, self.step_limit_rad, self.normal_axis)
+        if outcome == arm_kernel.UNCHANGED:  # theta_h meets the target: the optimum is theta_h, Delta theta_h = 0 exactly
+            theta = ref.copy()
+            delta = np.zeros(n)
         else:
-            status = "out_of_reach" if stalled else "not_converged"
-            if stalled and held.any():  # would the target be met without the limits?
-                free = self._newton(ref, start, point, normal, tangents, limits=False)
-                iterations += free[5]
-                if free[3]:
-                    status = "joint_limit"
-        theta = theta.copy()
+            delta = theta - ref
         theta.setflags(write=False)
-        delta = theta - ref
         delta.setflags(write=False)
         limited = tuple(self.chain.joint_names[i] for i in np.flatnonzero(held))
-        return HitPoseResult(status, theta, delta, position_error, normal_angle, iterations, time.perf_counter() - t0,
-                             limited, np.array(jac))
+        return HitPoseResult(_STATUS[outcome], theta, delta, position_error, normal_angle, iterations,
+                             time.perf_counter() - t0, limited, jac if has_jac else None)
 
     def predict(self, previous: HitPoseResult, previous_position, target_position) -> np.ndarray:
         """A warm start for the next target: ``previous.theta`` moved by the least-norm joint change that moves the
@@ -274,24 +252,6 @@ class HitPoseSolver:
         else:
             theta += jac.T @ _solve(jac @ jac.T, move)
         return np.clip(theta, self.lower, self.upper)
-
-    # ------------------------------------------------------------------ internals
-    def _evaluate(self, theta: np.ndarray, point: np.ndarray, normal: np.ndarray, tangents: np.ndarray) -> tuple:
-        """:func:`arm_kernel.evaluate` at ``theta``: (r, J, axes, [-n]x, |p - r_target|, normal angle, |r|_1, max |r_i|)."""
-        return arm_kernel.evaluate(*self._arrays, theta, point, normal, tangents, self.normal_axis)
-
-    def _meets(self, position_error: float, normal_angle: float) -> bool:
-        return position_error <= self.position_tolerance_m and normal_angle <= self.normal_tolerance_rad
-
-    def _newton(self, ref: np.ndarray, start: np.ndarray, point: np.ndarray, normal: np.ndarray, tangents: np.ndarray,
-                limits: bool) -> tuple:
-        """The SQP search from ``start`` (module docstring; :func:`arm_kernel.newton`): (theta, position error, normal
-        angle, converged, stalled, iterations, held (n,) int8, the last task Jacobian (5, n), True)."""
-        lower, upper = (self.lower, self.upper) if limits else (self._free_lower, self._free_upper)
-        return arm_kernel.newton(*self._arrays, ref, start, point, normal, tangents, lower, upper, limits,
-                                 self.position_tolerance_m, self.normal_tolerance_rad, self.step_tolerance_rad,
-                                 self.max_iterations, self.step_limit_rad, self.normal_axis)
-
 
 def _vector(value, size: int, name: str) -> np.ndarray:
     v = np.array(value, dtype=np.float64)
