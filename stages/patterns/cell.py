@@ -5,8 +5,8 @@ poses and the soles: the offline stage's own :func:`~swingopt.stages.offline.sta
 plain data passes between cells, and every PyBullet run opens its own client. Each step may end the cell with a
 result, never an exception: an out-of-reach target is ``ik_failed`` with the IK status, a family that cannot be met
 ``infeasible``, a solve that fails ``solve_failed`` with the family the dense check refused and the solver's status
-(:func:`_solve_cause`), a run that fails ``validate_failed`` with the validator's cause. The centre cell's swing is the base swing of ``offline.mcap`` (the
-same problem: nothing to solve); it is validated like the others.
+(:func:`_solve_cause`), a run that fails ``validate_failed`` with the validator's cause. The centre cell's swing is
+the base swing of ``offline.mcap`` (the same problem: nothing to solve); it is validated like the others.
 """
 
 from __future__ import annotations
