@@ -47,8 +47,9 @@ after one forward kinematics (0 iterations, Delta theta_h = 0 exactly: the postu
 unchanged target leaves the plan bit-identical. A reachable target from a warm start takes 2-4 iterations; a failing one tens of
 iterations, since failure is only certain after the residual stalls.
 
-The search runs compiled (:mod:`~swingopt.stages.online.arm_kernel`, numba): a solve costs 0.06-0.12 ms when it
-succeeds and 0.2-0.5 ms when it fails after 18-50 iterations (the numpy version of the same algorithm, replaced
+The search runs compiled (:mod:`~swingopt.stages.online.arm_kernel`, numba; one call per solve): a solve costs
+0.04-0.12 ms when it succeeds and 0.15-0.5 ms when it fails after 18-50 iterations (``python benchmarks/online_ik.py``;
+the numpy version of the same algorithm, replaced
 2026-12-21, took 0.24-0.86 ms and 2.3-9.5 ms: its iterations were the overhead of small-array calls). The iterates
 are the same: over the 1976 IK calls of a latency-benchmark sweep both versions give the same status and
 iteration count for every call.
