@@ -246,3 +246,18 @@ def test_zero_drift_in_pybullet_runs_the_unmodified_swing(swing_model, pipeline_
     for key in plain.arrays:
         assert out.run.arrays[key].tobytes() == plain.arrays[key].tobytes(), key
     assert out.message.success and out.message.updates_applied == 0
+
+
+def test_the_most_violated_rows_join_first_by_their_family_scale(monkeypatch):
+    """balance._most_violated: of the violated rows, the ROW_BATCH largest deficits over the family's SCREEN scale
+    (a 10 N m torque deficit, scale 50, ranks below a 5 mm ZMP deficit, scale 0.02); all of them when no more."""
+    deficit = np.array([0.005, 10.0, 0.0, 0.02, 0.001, 1.0])
+    scale = np.array([0.02, 50.0, 0.02, 0.0, 0.02, 100.0])  # zmp, torque, zmp, a family without a scale (1), zmp, friction
+    violated = np.array([True, True, False, True, True, True])
+    monkeypatch.setattr(balance, "ROW_BATCH", 3)
+    picked = balance._most_violated(deficit, scale, violated)
+    assert picked.tolist() == [True, True, False, False, True, False]  # 0.25, 0.2, 0.05 above 0.02 and 0.01
+    monkeypatch.setattr(balance, "ROW_BATCH", 5)
+    assert balance._most_violated(deficit, scale, violated).tolist() == violated.tolist()
+    monkeypatch.setattr(balance, "ROW_BATCH", None)
+    assert balance._most_violated(deficit, scale, violated) is violated
