@@ -596,7 +596,7 @@ def newton(template, rot_k, rot_k2, tip, axes, ref, start, point, normal, tangen
 
     Returns:
         theta (n,), position error [m], normal angle [rad], converged, stalled, iterations, held (n,) int8 (-1 at the
-        lower limit, +1 at the upper, 0 free), the last task Jacobian (5, n) and whether it is set.
+        lower limit, +1 at the upper, 0 free), the last task Jacobian (5, n).
     """
     n = ref.shape[0]
     held = np.zeros(n, dtype=np.int8)
@@ -620,9 +620,9 @@ def newton(template, rot_k, rot_k2, tip, axes, ref, start, point, normal, tangen
         if mu == 0.0:
             outcome, t, nu, have_nu, rho = _sqp_step(chain, task, lower, upper, limits, settings, ref, s, held, nu, have_nu, rho)
             if outcome == _POLISHED:  # with the Jacobian of the iterate it was polished from
-                return t[0], t[5], t[6], True, False, it, held, s[2], True
+                return t[0], t[5], t[6], True, False, it, held, s[2]
             if outcome == _MET:
-                return s[0], s[5], s[6], True, False, it, held, s[2], True
+                return s[0], s[5], s[6], True, False, it, held, s[2]
             if outcome == _NO_PROGRESS:  # no progress along the SQP step: restore the task first
                 mu = _MU_START
                 continue
@@ -639,8 +639,8 @@ def newton(template, rot_k, rot_k2, tip, axes, ref, start, point, normal, tangen
             if outcome == _BACK_TO_SQP:
                 best_l1, slow = s[7], 0
             elif outcome != _GOING:
-                return s[0], s[5], s[6], False, True, it, held, s[2], True
-    return s[0], s[5], s[6], False, _least_squares_stationary(s[2], s[1], held, 1e-3), it, held, s[2], True
+                return s[0], s[5], s[6], False, True, it, held, s[2]
+    return s[0], s[5], s[6], False, _least_squares_stationary(s[2], s[1], held, 1e-3), it, held, s[2]
 
 
 UNCHANGED, BEYOND_REACH, CONVERGED, STALLED, NOT_CONVERGED, JOINT_LIMIT = 0, 1, 2, 3, 4, 5
@@ -677,7 +677,7 @@ def hit_pose_search(template, rot_k, rot_k2, tip, axes, ref, start, point, norma
     if math.sqrt(gap) - reach > position_tolerance:  # farther than the stretched chain: no iterations needed
         s = _iterate(chain, task, clipped)
         return BEYOND_REACH, s[0], s[5], s[6], 0, held, nothing, False
-    theta, perr, ang, converged, stalled, iterations, held, jac, _ = newton(
+    theta, perr, ang, converged, stalled, iterations, held, jac = newton(
         template, rot_k, rot_k2, tip, axes, ref, clipped, point, normal, tangents, lower, upper, True,
         position_tolerance, normal_tolerance, step_tolerance, max_iterations, step_limit, normal_axis)
     if converged:
