@@ -172,10 +172,11 @@ class BoxPairDistances:
                 parts[t][k] = [(wi, r[8], r[5], r[6], r[7]) for wi, r in zip(w, pts) if wi > 1e-12]
         return dist, parts
 
-    def __call__(self, q: torch.Tensor) -> torch.Tensor:
-        """Signed box distances (T, n_pairs) [m] at configurations q (T, n_dof) (capped at ``query_distance_m``)."""
+    def __call__(self, q: torch.Tensor, needed: np.ndarray | None = None) -> torch.Tensor:
+        """Signed box distances (T, n_pairs) [m] at configurations q (T, n_dof) (capped at ``query_distance_m``);
+        only the entries with ``needed`` (T, n_pairs) bool are queried, the others read the cap (None: all)."""
         qn = np.asarray(torch.as_tensor(q, dtype=DT).detach().numpy(), float).reshape(-1, self.model.n_joints + 6)
-        return torch.as_tensor(self._closest(qn)[0], dtype=DT)
+        return torch.as_tensor(self._closest(qn, needed)[0], dtype=DT)
 
     def distances_and_jacobian(self, q: torch.Tensor, needed: np.ndarray | None = None) -> tuple[torch.Tensor, torch.Tensor]:
         """Distances (T, n_pairs) [m] and their Jacobian (T, n_pairs, n_dof) [m/m, m/rad] in closed form.

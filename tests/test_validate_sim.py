@@ -17,6 +17,7 @@ from swingopt.pipeline.config import validate
 from swingopt.pipeline.errors import ConfigError
 from swingopt.robots import contact
 from swingopt.robots.dynamics import RigidBodyTree, zmp
+from swingopt.robots.link_pairs import candidate_pairs
 from swingopt.robots.support import signed_distance
 from swingopt.stages.keypose.messages import KeyPose, SupportPolygon
 from swingopt.stages.validate.config import ValidateConf
@@ -25,7 +26,7 @@ from swingopt.stages.validate.settings import BallSpec, FailureLimits, Reference
 from swingopt.stages.validate.simulation import GRAVITY, Simulation
 from swingopt.stages.validate.stabiliser import HalfPlanes, project_into
 from swingopt.stages.validate.tracking import block_inertias, joint_gains, tracking_torque
-from swingopt.stages.validate.world import candidate_pairs, foot_links
+from swingopt.stages.validate.world import foot_links
 
 
 @pytest.fixture(scope="module")

@@ -21,6 +21,8 @@ hull_subdivisions: 1       # bernstein: pieces per knot interval
 velocity_limit_fraction: 1.0   # Eq. 12 at fraction x the velocity limits (1: the paper's; 0.95 leaves 5 % for model error and delay)
 extra_collision_pairs: []   # Eq. 13 pairs beyond robot.yaml collision_pairs, e.g. [[RACKET, LARM_LINK6]]
 collision_geometry: boxes     # Eq. 13 on the URDF boxes PyBullet collides | capsules (inside each link's main box): docs/offline.md
+collision_scope: all          # listed: only the pairs above (the paper) | all: every other pair the validation collides joins Eq. 13 once the
+                              # dense check finds it within epsilon_c (the 5 x 5 grid's cells met the left hand with the racket arm: docs/offline.md)
 collision_softness_m: 0.005   # smooth minimum over a link pair's box pairs (robots/box_distance.py); 0: the exact, kinked minimum
 collision_screen_m: 0.05      # rows farther than this beyond epsilon_c at a solve's start sit that solve out (the exchange finds them again); null: every row
 zmp_screen_m: 0.03            # the same for the ZMP's edge rows (screens: 1194 of 2891 rows out of paper_cwc's KKT; docs/solver_choice.md)

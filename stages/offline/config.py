@@ -48,6 +48,9 @@ class OfflineConf:
                                         doc="ZMP edge rows farther than this beyond epsilon_b at a solve's start sit that solve out [m] "
                                             "(null: every row)")
     collision_geometry: str = choice("boxes", "capsules", doc="Eq. 13 distance: the URDF boxes PyBullet collides, or capsules")
+    collision_scope: str = choice("all", "listed",
+                                  doc="Eq. 13's pairs: listed (robot.yaml's and extra_collision_pairs) or all (those, and every other pair "
+                                      "the validation collides that the dense check finds within epsilon_c: it joins the exchange)")
     torque_limit_fraction: float | None = number(gt=0.0, le=1.0, nullable=True, doc="beyond the paper: |tau_j| <= fraction x peak torque")
     torque_screen: float | None = number(ge=0.0, le=1.0, nullable=True, doc="torque rows start for joints above this fraction of the limit")
     friction_mu: float | None = number(gt=0.0, le=2.0, nullable=True, doc="beyond the paper: friction cone of each sole")
@@ -95,6 +98,10 @@ class OfflineConf:
         if not self.collision_softness_m < self.collision_margin_m:
             raise ConfigError(f"{prefix}collision_softness_m", self.collision_softness_m,
                               f"0 <= s < {prefix}collision_margin_m ({self.collision_margin_m})")
+        if self.collision_scope == "all" and self.collision and self.collision_geometry != "boxes":
+            raise ConfigError(f"{prefix}collision_scope", self.collision_scope,
+                              f"'listed' with {prefix}collision_geometry={self.collision_geometry} "
+                              "('all' checks the boxes PyBullet collides)")
         if self.start_from is not None and not Path(self.start_from).is_file():
             raise ConfigError(f"{prefix}start_from", self.start_from, "an existing offline.mcap, or null")
         for key in ("solver", "refine_solver"):

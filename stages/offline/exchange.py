@@ -6,7 +6,8 @@
    the configured band (``offline.solver``).
 3. Exchange (``offline.refinements`` rounds at most): the dense check (``offline.verify_rate_hz``)
    finds, per family, the times where its margin uses more than ``offline.refine_trigger`` of its
-   tolerance and the rows left out but violated; they join that family's grid / rows and
+   tolerance, the rows left out but violated, and the constraints a family checks outside the NLP
+   (collision pairs beyond the listed ones); they join that family's grid / rows and
    ``offline.refine_solver`` re-solves from the current point (warm-started from the previous
    primal-dual point where the backend supports it).
 
@@ -29,7 +30,7 @@ from swingopt.pipeline.errors import SolverError, SwingoptError
 from swingopt.stages.offline.backends.common import Backend, SolveOptions, SolveResult
 from swingopt.stages.offline.families.sole import Sole
 from swingopt.stages.offline.problem import SwingProblem
-from swingopt.stages.offline.verify import missing_rows, violation_times
+from swingopt.stages.offline.verify import discover, missing_rows, violation_times
 
 PROGRESS_EVERY = 10
 """Log the solver's progress every this many iterations / evaluations."""
@@ -110,10 +111,17 @@ def exchange_round(problem: SwingProblem, off, log: logging.Logger, backend: Bac
     swing = problem.dense_swing(solution.x, off.verify_rate_hz)
     found = violation_times(problem.families, swing, off.refine_trigger)
     rows = missing_rows(problem.families, swing, off.refine_trigger)
-    if not found and not rows:
+    # a solve that ended without success can leave a point far from any optimum (through many pairs at once): the
+    # pool's pairs join from points a solve converged to (measured: the 5 x 5 grid's cell (3, 1), 20 pairs from an
+    # iteration-limit point, then a re-solve at 4.3 m/s)
+    joined = discover(problem.families, swing, off.refine_trigger) if solution.last.success else {}
+    if not found and not rows and not joined:
         return False
     added = {fam: problem.refine_grid(times, fam) for fam, times in found.items()}
     by_name = {f.name: f for f in problem.families}
+    for name, labels in joined.items():
+        log.info("offline: refinement %d: the %.0f Hz check found %s beyond the NLP's, now in it: %s", r, off.verify_rate_hz, name,
+                 ", ".join(labels))
     for name, new in rows.items():
         log.info("offline: refinement %d: %s rows added where the %.0f Hz check found violations: %s", r, name, off.verify_rate_hz,
                  ", ".join(by_name[name].add_rows(new)))

@@ -8,7 +8,7 @@ tolerance of the check (each family module defines its own: joint limits and the
 1e-6, sole drift ``offline.max_sole_drift_*`` with no tolerance beyond, ZMP and collision
 1 mm, the families beyond the paper below 0.5 % of their scale), and whether it is a hard
 constraint. The exchange loop asks the same families where to add grid times
-(:func:`violation_times`) and rows (:func:`missing_rows`).
+(:func:`violation_times`), rows (:func:`missing_rows`) and constraints (:func:`discover`).
 """
 
 from __future__ import annotations
@@ -52,6 +52,14 @@ def missing_rows(families: list[Family], swing: DenseSwing, trigger: float) -> d
     family name -> row indices (into the family's labels)."""
     with torch.no_grad():
         found = {fam.name: fam.missing_rows(swing, trigger) for fam in families}
+    return {k: v for k, v in found.items() if v}
+
+
+def discover(families: list[Family], swing: DenseSwing, trigger: float) -> dict[str, list[str]]:
+    """Constraints checked outside the NLP that the dense grid finds needed, added to their families
+    (:meth:`~swingopt.stages.offline.families.base.Family.discover`): family name -> their labels."""
+    with torch.no_grad():
+        found = {fam.name: fam.discover(swing, trigger) for fam in families if fam.active}
     return {k: v for k, v in found.items() if v}
 
 

@@ -7,7 +7,8 @@ A family (``zmp``, ``collision``, ...) is defined once, as a subclass of :class:
 * its dense (1 kHz) margin on a :class:`DenseSwing` (:meth:`Family.margins`), with the
   verification tolerance, unit and the label / time of the worst row;
 * its exchange trigger (:meth:`Family.exchange_margin`: where a time should join its grid;
-  :meth:`Family.missing_rows`: rows left out of the NLP but violated);
+  :meth:`Family.missing_rows`: rows left out of the NLP but violated; :meth:`Family.discover`:
+  constraints it checks but holds outside the NLP until the dense grid needs them);
 * the checks it can make before solving (:meth:`Family.check_feasible`) and what it does to
   the warm start (:meth:`Family.start`).
 
@@ -187,6 +188,11 @@ class Family(ABC):
     def add_rows(self, rows: list[int]) -> list[str]:
         """Add rows (indices given by :meth:`missing_rows`) to the NLP; returns their labels."""
         raise NotImplementedError(f"family {self.name!r} has all its rows in the NLP")
+
+    def discover(self, swing: DenseSwing, trigger: float) -> list[str]:
+        """Add the constraints that the family checks but did not hold in the NLP yet (e.g. collision pairs beyond the
+        listed ones) where the dense grid finds them using more than ``trigger`` x the tolerance; returns their labels."""
+        return []
 
     # ------------------------------------------------------------------ before solving
     def check_feasible(self) -> None:  # noqa: B027 - optional hook

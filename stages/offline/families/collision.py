@@ -4,16 +4,29 @@ The pairs are robot.yaml's ``collision_pairs`` plus ``offline.extra_collision_pa
 is ``offline.collision_geometry``'s: the URDF boxes PyBullet collides (soft minimum over a link
 pair's boxes, ``offline.collision_softness_m``) or one capsule per link. The NLP, the exchange
 trigger and the dense check all use distance - epsilon_c.
+
+With ``offline.collision_scope=all`` (the default) the listed pairs are a seed: every other pair
+that the validation collides (:func:`~swingopt.robots.link_pairs.candidate_pairs`, less those whose
+boxes touch in a key pose, which the validation leaves out too) waits in a :class:`PairPool`. The dense
+check covers the pool as well (a capsule bound skips the PyBullet queries of pairs that cannot be
+within their margin), so the stage's proof holds for every pair PyBullet collides; a pooled pair found
+within its margin joins the family in the exchange (:meth:`Collision.discover`). A pooled pair's
+margin is epsilon_c, or its smallest distance in the three key poses where that is less (the key
+poses are fixed by Eq. 10: a larger margin would be infeasible there).
 """
 
 from __future__ import annotations
+
+import logging
 
 import numpy as np
 import torch
 
 from swingopt.pipeline.errors import ConfigError, InfeasibleError
+from swingopt.robots.box_bound import BoxDistanceBound
 from swingopt.robots.box_distance import BoxPairDistances
 from swingopt.robots.collision import PairDistances
+from swingopt.robots.link_pairs import candidate_pairs
 from swingopt.robots.loader import SwingModel
 from swingopt.stages.offline.families.base import BuildContext, DenseSwing, Family, FamilyEval, configuration_rows, worst_margin
 from swingopt.stages.offline.messages import FamilyMargin
@@ -41,33 +54,114 @@ def collision_pairs(sm: SwingModel, off) -> list[tuple[str, str]]:
     return out
 
 
-def pair_distances(sm: SwingModel, off) -> PairDistances | BoxPairDistances:
-    """The distance function of ``offline.collision_geometry`` over :func:`collision_pairs`: q (T, K) -> (T, n_pairs) [m]."""
-    names = collision_pairs(sm, off)
+def pair_distances(sm: SwingModel, off, pairs: list[tuple[str, str]] | None = None) -> PairDistances | BoxPairDistances:
+    """The distance function of ``offline.collision_geometry`` over ``pairs`` (default :func:`collision_pairs`):
+    q (T, K) -> (T, n_pairs) [m]."""
+    names = collision_pairs(sm, off) if pairs is None else pairs
     if off.collision_geometry == "boxes":
         return BoxPairDistances(sm.kinematics, sm.urdf, names, softness_m=off.collision_softness_m)
     return PairDistances(sm.kinematics, sm.urdf, names)
 
 
-class Collision(Family, name="collision", unit="m", quantity="pair distance (boxes or capsules) minus epsilon_c"):
-    """Rows d_ij(theta(t)) - epsilon_c >= 0 per pair and grid time, with the distance's closed-form Jacobian."""
+class PairPool:
+    """The pairs PyBullet collides that Eq. 13 does not hold yet (``offline.collision_scope=all``).
 
+    Args:
+        sm: the swing model.
+        off: the ``offline`` config group (margin, softness).
+        key_poses: (3, K) theta_0, theta_h, theta_f.
+        held: the pairs already in the family.
+
+    Attributes:
+        pairs: the pooled pairs; margins_m: (P,) each pair's margin [m] (module docstring).
+        touching: the candidate pairs left out because their boxes touch in a key pose.
+    """
+
+    def __init__(self, sm: SwingModel, off, key_poses: np.ndarray, held: list[tuple[str, str]]) -> None:
+        known = {frozenset(p) for p in held}
+        pool = [p for p in candidate_pairs(sm) if frozenset(p) not in known]
+        exact = BoxPairDistances(sm.kinematics, sm.urdf, pool, softness_m=off.collision_softness_m)
+        key = exact(torch.as_tensor(key_poses, dtype=torch.float64)).numpy().min(0) if pool else np.zeros(0)
+        exact.close()
+        keep = key > 0
+        self.touching = [p for p, k in zip(pool, keep) if not k]
+        self.pairs = [p for p, k in zip(pool, keep) if k]
+        self.margins_m = np.minimum(off.collision_margin_m, key[keep])
+        self._sm, self._softness = sm, off.collision_softness_m
+        self._reach_m = off.collision_screen_m or 0.0
+        self._seen: tuple[DenseSwing, float, np.ndarray] | None = None
+        self._build()
+
+    def _build(self) -> None:
+        sm = self._sm
+        cap = float(self.margins_m.max()) + self._reach_m + COLLISION_TOL_M if len(self.pairs) else 1.0
+        self._exact = BoxPairDistances(sm.kinematics, sm.urdf, self.pairs, query_distance_m=cap, softness_m=self._softness)
+        self._bound = BoxDistanceBound(sm.kinematics, sm.urdf, self.pairs, softness_m=self._softness)
+        self._seen = None
+
+    @property
+    def names(self) -> list[str]:
+        return [f"{a}-{b}" for a, b in self.pairs]
+
+    def clearance(self, swing: DenseSwing, within_m: float = COLLISION_TOL_M) -> np.ndarray:
+        """(T, P) distance - margin [m] on the dense grid: exact where the capsule bound's clearance is below
+        ``within_m``, the bound's clearance (a lower bound, at least ``within_m``) elsewhere."""
+        if self._seen is not None and self._seen[0] is swing and self._seen[1] == within_m:
+            return self._seen[2]
+        if not self.pairs:
+            return np.zeros((len(swing.t), 0))
+        bound = self._bound(swing.q).numpy() - self.margins_m
+        needed = bound < within_m
+        out = bound.copy()
+        if needed.any():
+            out[needed] = (self._exact(swing.q, needed).numpy() - self.margins_m)[needed]
+        self._seen = (swing, within_m, out)
+        return out
+
+    def take(self, names: list[str]) -> tuple[list[tuple[str, str]], np.ndarray]:
+        """Remove the pairs ``names`` from the pool; returns them and their margins [m]."""
+        picked = [i for i, n in enumerate(self.names) if n in set(names)]
+        pairs, margins = [self.pairs[i] for i in picked], self.margins_m[picked]
+        rest = [i for i in range(len(self.pairs)) if i not in set(picked)]
+        self.pairs, self.margins_m = [self.pairs[i] for i in rest], self.margins_m[rest]
+        self._exact.close()
+        self._build()
+        return pairs, margins
+
+    def close(self) -> None:
+        self._exact.close()
+
+
+class Collision(Family, name="collision", unit="m", quantity="pair distance (boxes or capsules) minus epsilon_c"):
+    """Rows d_ij(theta(t)) - epsilon_c >= 0 per pair and grid time, with the distance's closed-form Jacobian.
+
+    Attributes:
+        pairs: the distance function of the pairs in the NLP.
+        margins_m: (n_pairs,) each pair's epsilon_c [m] (a joined pool pair may have less: module docstring).
+        pool: the pairs waiting outside the NLP (``offline.collision_scope=all``), or None.
+    """
 
     @classmethod
     def build(cls, ctx: BuildContext) -> Collision | None:
         off = ctx.off
-        return cls(ctx, pair_distances(ctx.model, off), off.collision_margin_m, off.collision_geometry) if off.collision else None
+        if not off.collision:
+            return None
+        pairs = pair_distances(ctx.model, off)
+        pool = PairPool(ctx.model, off, ctx.problem.key_poses, list(pairs.pairs)) if off.collision_scope == "all" else None
+        return cls(ctx, pairs, off.collision_margin_m, off.collision_geometry, pool)
 
     def __init__(self, ctx: BuildContext, pairs: PairDistances | BoxPairDistances, collision_margin_m: float,
-                 collision_geometry: str) -> None:
+                 collision_geometry: str, pool: PairPool | None = None) -> None:
         super().__init__(ctx.problem, COLLISION_TOL_M)
         self.pairs, self.collision_margin_m, self.collision_geometry = pairs, collision_margin_m, collision_geometry
+        self.margins_m = np.full(len(pairs.names), collision_margin_m)
+        self.pool, self._off, self._model = pool, ctx.off, ctx.model
         self.screen = ctx.off.collision_screen_m
         self._pair_dofs: list[np.ndarray] | None = None
 
     def clearance(self, distances: torch.Tensor) -> torch.Tensor:
-        """The family's formula: distance - epsilon_c."""
-        return distances - self.collision_margin_m
+        """The family's formula: distance - epsilon_c (per pair: :attr:`margins_m`)."""
+        return distances - torch.as_tensor(self.margins_m, dtype=distances.dtype)
 
     def rows(self, x: np.ndarray) -> FamilyEval:
         return self._rows(x, None)
@@ -92,11 +186,52 @@ class Collision(Family, name="collision", unit="m", quantity="pair distance (box
         with torch.no_grad():
             return self.clearance(self.pairs(self.problem.grid_state(z, self.name)[0])).reshape(-1).numpy()
 
+    def _dense(self, swing: DenseSwing) -> tuple[np.ndarray, list[str]]:
+        """(T, n_pairs + n_pooled) clearance [m] on the dense grid, and the pair labels: the NLP's pairs, then the pool's."""
+        held = self.clearance(self.pairs(swing.q)).numpy()
+        if self.pool is None:
+            return held, list(self.pairs.names)
+        return np.concatenate([held, self.pool.clearance(swing)], 1), list(self.pairs.names) + self.pool.names
+
     def margins(self, swing: DenseSwing) -> list[FamilyMargin]:
-        return [worst_margin(self, self.clearance(self.pairs(swing.q)).numpy(), list(self.pairs.names), swing.t.numpy())]
+        """The worst clearance over the NLP's pairs and the pool's (the proof covers every pair PyBullet collides)."""
+        values, labels = self._dense(swing)
+        return [worst_margin(self, values, labels, swing.t.numpy())]
 
     def exchange_margin(self, swing: DenseSwing, trigger: float) -> np.ndarray:
-        return self.clearance(self.pairs(swing.q)).numpy().min(1) + trigger * self.tolerance
+        return self._dense(swing)[0].min(1) + trigger * self.tolerance
+
+    def start(self, x: np.ndarray, log: logging.Logger) -> np.ndarray:
+        """Pool pairs that the start swing brings within ``offline.collision_screen_m`` of their margin (on the dense
+        grid) join before the first solve: a warm start (a solved neighbour) says which pairs the solve will move
+        near, and a pair joined only after a solve went through it can leave the re-solve far from any optimum."""
+        if self.pool is not None and self.pool.pairs:
+            reach = self.screen or 0.0
+            swing = self.problem.dense_swing(x, self._off.verify_rate_hz)
+            joined = self._join(self.pool.clearance(swing, reach).min(0) < reach)
+            if joined:
+                log.info("offline: collision: %d pairs beyond the listed ones within %.0f cm of their margin at the start join "
+                         "Eq. 13: %s", len(joined), 100 * reach, ", ".join(joined))
+        return x
+
+    def discover(self, swing: DenseSwing, trigger: float) -> list[str]:
+        """Pool pairs whose dense clearance uses more than ``trigger`` x the tolerance join the NLP; returns their labels."""
+        if self.pool is None or not self.pool.pairs:
+            return []
+        return self._join(self.pool.clearance(swing).min(0) < -trigger * self.tolerance)
+
+    def _join(self, found: np.ndarray) -> list[str]:
+        """Move the pool pairs with ``found`` (n_pool,) bool into the NLP; returns their labels with their margins."""
+        if self.pool is None or not found.any():
+            return []
+        joined, margins = self.pool.take([n for n, f in zip(self.pool.names, found) if f])
+        names = list(self.pairs.pairs) + joined
+        if isinstance(self.pairs, BoxPairDistances):
+            self.pairs.close()
+        self.pairs = pair_distances(self._model, self._off, names)
+        self.margins_m = np.concatenate([self.margins_m, margins])
+        self._pair_dofs = None
+        return [f"{a}-{b} (margin {m * 100:.1f} cm)" for (a, b), m in zip(joined, margins)]
 
     def pair_dofs(self) -> list[np.ndarray]:
         """Per pair, the DoFs its distance can depend on: the root and the joints on both links' chains."""
@@ -130,8 +265,8 @@ class Collision(Family, name="collision", unit="m", quantity="pair distance (box
     def check_feasible(self) -> None:
         """The key poses themselves must keep epsilon_c (they are fixed by Eq. 10)."""
         d = self.pairs(torch.as_tensor(self.problem.key_poses)).numpy()
-        k, j = np.unravel_index(int(np.argmin(d)), d.shape)
-        if self.clearance(torch.as_tensor(d[k, j])) < 0:
+        k, j = np.unravel_index(int(np.argmin(d - self.margins_m)), d.shape)
+        if d[k, j] < self.margins_m[j]:
             raise InfeasibleError("collision", "offline.collision_margin_m", self.collision_margin_m, f"<= {d[k, j]:.4f} m",
                                   f"the {['initial', 'hitting', 'final'][k]} key pose already has {self.pairs.names[j]} at {d[k, j]:.4f} m "
                                   f"({self.collision_geometry} geometry)")
