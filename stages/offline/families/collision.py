@@ -105,9 +105,11 @@ class PairPool:
 
     def clearance(self, swing: DenseSwing, within_m: float = COLLISION_TOL_M) -> np.ndarray:
         """(T, P) distance - margin [m] on the dense grid: exact where the capsule bound's clearance is below
-        ``within_m``, the bound's clearance (a lower bound, at least ``within_m``) elsewhere."""
-        if self._seen is not None and self._seen[0] is swing and self._seen[1] == within_m:
-            return self._seen[2]
+        ``within_m`` (at most ``offline.collision_screen_m`` + :data:`COLLISION_TOL_M`: PyBullet's query distance),
+        the bound's clearance (a lower bound, at least ``within_m``) elsewhere."""
+        within_m = min(within_m, self._reach_m + COLLISION_TOL_M)
+        if self._seen is not None and self._seen[0] is swing and within_m <= self._seen[1]:
+            return self._seen[2]  # exact wherever the bound is below the larger reach asked before
         if not self.pairs:
             return np.zeros((len(swing.t), 0))
         bound = self._bound(swing.q).numpy() - self.margins_m
@@ -191,7 +193,10 @@ class Collision(Family, name="collision", unit="m", quantity="pair distance (box
         held = self.clearance(self.pairs(swing.q)).numpy()
         if self.pool is None:
             return held, list(self.pairs.names)
-        return np.concatenate([held, self.pool.clearance(swing)], 1), list(self.pairs.names) + self.pool.names
+        # exact wherever a pooled pair may be worse than the tolerance or than the NLP's worst pair: the reported worst
+        # margin and its pair are then exact too, not a bound
+        within = max(COLLISION_TOL_M, float(held.min()) if held.size else COLLISION_TOL_M)
+        return np.concatenate([held, self.pool.clearance(swing, within)], 1), list(self.pairs.names) + self.pool.names
 
     def margins(self, swing: DenseSwing) -> list[FamilyMargin]:
         """The worst clearance over the NLP's pairs and the pool's (the proof covers every pair PyBullet collides)."""
@@ -208,7 +213,8 @@ class Collision(Family, name="collision", unit="m", quantity="pair distance (box
         if self.pool is not None and self.pool.pairs:
             reach = self.screen or 0.0
             swing = self.problem.dense_swing(x, self._off.verify_rate_hz)
-            joined = self._join(self.pool.clearance(swing, reach).min(0) < reach)
+            worst = self.pool.clearance(swing, reach).min(0)
+            joined = self._join(worst < reach, worst)
             if joined:
                 log.info("offline: collision: %d pairs beyond the listed ones within %.0f cm of their margin at the start join "
                          "Eq. 13: %s", len(joined), 100 * reach, ", ".join(joined))
@@ -218,12 +224,15 @@ class Collision(Family, name="collision", unit="m", quantity="pair distance (box
         """Pool pairs whose dense clearance uses more than ``trigger`` x the tolerance join the NLP; returns their labels."""
         if self.pool is None or not self.pool.pairs:
             return []
-        return self._join(self.pool.clearance(swing).min(0) < -trigger * self.tolerance)
+        worst = self.pool.clearance(swing).min(0)
+        return self._join(worst < -trigger * self.tolerance, worst)
 
-    def _join(self, found: np.ndarray) -> list[str]:
-        """Move the pool pairs with ``found`` (n_pool,) bool into the NLP; returns their labels with their margins."""
+    def _join(self, found: np.ndarray, worst: np.ndarray) -> list[str]:
+        """Move the pool pairs with ``found`` (n_pool,) bool into the NLP; returns their labels with their margins and
+        ``worst`` (n_pool,) clearances [m]."""
         if self.pool is None or not found.any():
             return []
+        clearance = dict(zip(self.pool.names, worst))
         joined, margins = self.pool.take([n for n, f in zip(self.pool.names, found) if f])
         names = list(self.pairs.pairs) + joined
         if isinstance(self.pairs, BoxPairDistances):
@@ -231,7 +240,7 @@ class Collision(Family, name="collision", unit="m", quantity="pair distance (box
         self.pairs = pair_distances(self._model, self._off, names)
         self.margins_m = np.concatenate([self.margins_m, margins])
         self._pair_dofs = None
-        return [f"{a}-{b} (margin {m * 100:.1f} cm)" for (a, b), m in zip(joined, margins)]
+        return [f"{a}-{b} (margin {m * 100:.1f} cm, clearance {clearance[f'{a}-{b}'] * 100:+.1f} cm)" for (a, b), m in zip(joined, margins)]
 
     def pair_dofs(self) -> list[np.ndarray]:
         """Per pair, the DoFs its distance can depend on: the root and the joints on both links' chains."""
