@@ -130,7 +130,9 @@ def exchange_round(problem: SwingProblem, off, log: logging.Logger, backend: Bac
     # feasibility one decade tighter than the main solve: SNOPT's is relative to the row scale, and the 1 kHz check
     # holds the hit pose (Eq. 10) to 1e-6 absolute; optimality stays at refine_optimality_tolerance
     options = SolveOptions(off.max_iterations, 0.1 * off.tolerance, off.refine_optimality_tolerance, PROGRESS_EVERY)
-    solution.x = run_backend(backend, problem, options, solution, log, f"refinement {r}", warm=True, bar=off.progress)
+    # constraints that joined violated make the previous multipliers (and IPOPT's small warm-start mu) a poor start:
+    # that re-solve starts from the point alone
+    solution.x = run_backend(backend, problem, options, solution, log, f"refinement {r}", warm=not joined, bar=off.progress)
     res = solution.last
     log.info("offline: refinement %d: %s, %d iterations, %d evaluations, %.1f s (%s)", r, res.status, res.iterations, res.n_jac,
              res.wall_time_s, res.solver)
