@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from importlib.metadata import entry_points
 
 from swingopt.pipeline.errors import StageError
+from swingopt.pipeline.schema import display_keys
 from swingopt.pipeline.stage import Hook, Stage
 
 STAGE_GROUP = "swingopt.stages"
@@ -95,6 +96,10 @@ class Registry:
             out[comp.config_group] = comp.config_schema
             owner[comp.config_group] = comp.name
         return out
+
+    def display_keys(self) -> frozenset[str]:
+        """Dotted keys (``group.key``) of every group's display-only fields (:func:`~swingopt.pipeline.schema.display_keys`)."""
+        return frozenset(k for group, schema in self.groups().items() for k in display_keys(schema, f"{group}."))
 
 
 def _load(group: str) -> list[type]:

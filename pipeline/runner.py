@@ -114,12 +114,21 @@ def _section(conf_dict: dict[str, Any], key: str) -> Any:
     return node
 
 
-def fingerprint(stage: str, conf_dict: dict[str, Any], config_keys: tuple[str, ...], inputs: dict[str, str]) -> str:
-    """SHA-256 (hex) of the stage name, package version, its config sections and input content digests."""
+def _without(tree: Any, keys: frozenset[str], prefix: str) -> Any:
+    """``tree`` (the config section at dotted ``prefix``) without the dotted ``keys``."""
+    if not isinstance(tree, dict):
+        return tree
+    return {k: _without(v, keys, f"{prefix}{k}.") for k, v in tree.items() if f"{prefix}{k}" not in keys}
+
+
+def fingerprint(stage: str, conf_dict: dict[str, Any], config_keys: tuple[str, ...], inputs: dict[str, str],
+                display: frozenset[str] = frozenset()) -> str:
+    """SHA-256 (hex) of the stage name, package version, its config sections (less the ``display`` keys, which change
+    only what a run shows: :meth:`~swingopt.pipeline.registry.Registry.display_keys`) and input content digests."""
     payload = {
         "stage": stage,
         "version": __version__,
-        "config": {k: _section(conf_dict, k) for k in config_keys},
+        "config": {k: _without(_section(conf_dict, k), display, f"{k}.") for k in config_keys},
         "inputs": dict(sorted(inputs.items())),
     }
     return hashlib.sha256(json.dumps(payload, sort_keys=True, default=str).encode()).hexdigest()
@@ -139,14 +148,17 @@ def differing_keys(a: Any, b: Any, prefix: str = "") -> list[str]:
     return [] if a == b else [prefix.rstrip(".")]
 
 
-def check_given_input(stage: type[Stage], prov: Provenance, conf_dict: dict[str, Any], path: Path) -> None:
-    """Refuse an ``inputs.<stage>`` artefact made under other values of the config groups its stage reads.
+def check_given_input(stage: type[Stage], prov: Provenance, conf_dict: dict[str, Any], path: Path,
+                      display: frozenset[str] = frozenset()) -> None:
+    """Refuse an ``inputs.<stage>`` artefact made under other values of the config groups its stage reads (the
+    ``display`` keys, such as progress bars, may differ).
 
     Raises:
         ArtefactError: naming the keys that differ (at most 8), their values in the file and in this run.
     """
     made = prov.config()
-    diff = [k for group in stage.config_keys for k in differing_keys(made.get(group, "<absent>"), _section(conf_dict, group), f"{group}.")]
+    diff = [k for group in stage.config_keys for k in differing_keys(made.get(group, "<absent>"), _section(conf_dict, group), f"{group}.")
+            if k not in display]
     if diff:
         shown = ", ".join(f"{k} (file {_lookup(made, k, stage.config_keys)!r}, run {_lookup(conf_dict, k)!r})" for k in diff[:8])
         more = f" and {len(diff) - 8} more" if len(diff) > 8 else ""
@@ -174,7 +186,7 @@ def _given_inputs(conf: Any, conf_dict: dict[str, Any], registry: Registry) -> d
     provided = {}
     for name, given in conf.inputs.given().items():
         art = read_artefact(given, expected_stage=name)  # raises ArtefactError: truncated, foreign, wrong stage
-        check_given_input(registry.stages[name], art.provenance, conf_dict, art.path)
+        check_given_input(registry.stages[name], art.provenance, conf_dict, art.path, registry.display_keys())
         provided[name] = (art.path.resolve(), art.provenance.content_sha256)
         log.info("input %s: %s (given, not recomputed)", name, provided[name][0])
     return provided
@@ -212,7 +224,7 @@ def run_stages(conf: Any, conf_dict: dict[str, Any], run_dir: Path, registry: Re
                 if prov is None:
                     raise ArtefactError(inputs[dep], f"input of stage '{name}' is missing or invalid")
                 digests[dep] = prov.content_sha256
-        fp = fingerprint(name, conf_dict, stage.config_keys, digests)
+        fp = fingerprint(name, conf_dict, stage.config_keys, digests, registry.display_keys())
         path = run_dir / stage.produces()
         prov = read_provenance(path)
         if prov is not None and prov.fingerprint == fp and not conf.force:

@@ -36,7 +36,7 @@ from omegaconf import MISSING, DictConfig, ListConfig, OmegaConf
 from swingopt.pipeline.errors import ConfigError, UnknownKeyError
 
 __all__ = ["MISSING", "Rule", "number", "integer", "numbers", "choice", "flag", "text", "texts", "section",
-           "mapping", "free", "check_config", "unknown_keys", "schema_keys", "numeric_keys"]
+           "mapping", "free", "check_config", "unknown_keys", "schema_keys", "numeric_keys", "display_keys"]
 
 HUGE = 1e9
 """Default upper bound of a number without its own: larger values are unit mistakes, not settings."""
@@ -127,18 +127,20 @@ def _fmt(x: float | None) -> str:
     return f"{x:g}"
 
 
-def _field(rule: Rule, factory: Any = None) -> Any:
+def _field(rule: Rule, factory: Any = None, display: bool = False) -> Any:
+    meta = {"rule": rule, "display": True} if display else {"rule": rule}
     if factory is not None:
-        return field(default_factory=factory, metadata={"rule": rule})
-    return field(default=MISSING, metadata={"rule": rule})
+        return field(default_factory=factory, metadata=meta)
+    return field(default=MISSING, metadata=meta)
 
 
 def number(*, ge: float | None = None, gt: float | None = None, le: float | None = None, lt: float | None = None,
-           nullable: bool = False, doc: str = "") -> Any:
-    """A finite float field; without an upper bound it gets ``le = HUGE`` (a huge value is a unit mistake)."""
+           nullable: bool = False, display: bool = False, doc: str = "") -> Any:
+    """A finite float field; without an upper bound it gets ``le = HUGE`` (a huge value is a unit mistake).
+    ``display``: the key only changes what is shown (progress), not the artefact (:func:`display_keys`)."""
     if le is None and lt is None:
         le = HUGE
-    return _field(Rule("number", ge=ge, gt=gt, le=le, lt=lt, nullable=nullable, doc=doc))
+    return _field(Rule("number", ge=ge, gt=gt, le=le, lt=lt, nullable=nullable, doc=doc), display=display)
 
 
 def integer(*, ge: int | None = None, le: int | None = None, nullable: bool = False, doc: str = "") -> Any:
@@ -160,9 +162,9 @@ def choice(*options: Any, nullable: bool = False, many: bool = False, doc: str =
     return _field(Rule("choice", options=tuple(options), nullable=nullable, many=many, doc=doc))
 
 
-def flag(doc: str = "") -> Any:
-    """A boolean field."""
-    return _field(Rule("flag", doc=doc))
+def flag(doc: str = "", display: bool = False) -> Any:
+    """A boolean field (``display``: it only changes what is shown, :func:`display_keys`)."""
+    return _field(Rule("flag", doc=doc), display=display)
 
 
 def text(*, nullable: bool = False, doc: str = "") -> Any:
@@ -247,6 +249,12 @@ def schema_keys(cls: type, prefix: str = "") -> Iterator[tuple[str, dataclasses.
             yield from schema_keys(nested, f"{prefix}{f.name}.")
         else:
             yield f"{prefix}{f.name}", f, cls
+
+
+def display_keys(cls: type, prefix: str = "") -> list[str]:
+    """Dotted keys of the fields declared ``display`` (progress bars and lines): they change what a run shows, not
+    what it writes, so an artefact's fingerprint and the check of a given input leave them out."""
+    return [key for key, f, _ in schema_keys(cls, prefix) if f.metadata.get("display")]
 
 
 def numeric_keys(cls: type, prefix: str = "") -> list[tuple[str, Rule]]:

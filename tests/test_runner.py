@@ -143,3 +143,35 @@ def test_second_lock_on_a_run_dir_is_refused_naming_the_holder(tmp_path: Path) -
     with RunDirLock(tmp_path):  # released
         pass
     assert read_provenance(tmp_path / "none.mcap") is None
+
+
+def test_display_keys_change_no_fingerprint_and_no_input_check() -> None:
+    """Progress bars and lines (schema fields declared ``display``) leave the fingerprint and the given-input check as
+    they are; a key the stage's result depends on still changes both (the real registry and config)."""
+    from configs import conf  # only here: the composed project config (the other tests use a fake registry)
+    from omegaconf import OmegaConf
+
+    from swingopt.pipeline.provenance import Provenance
+    from swingopt.pipeline.registry import load_registry
+
+    reg = load_registry()
+    display = reg.display_keys()
+    assert {"offline.progress", "patterns.progress", "accuracy.progress", "validate.progress_every_s"} <= display
+    assert "offline.zmp_margin_m" not in display and "offline.render" not in display
+
+    def plain(*overrides: str) -> dict:
+        return OmegaConf.to_container(OmegaConf.structured(conf(*overrides)), resolve=True)  # type: ignore[return-value]
+
+    offline = reg.stages["offline"]
+    base, quiet, other = plain(), plain("offline.progress=false"), plain("offline.zmp_margin_m=0.03")
+    fp = [runner.fingerprint("offline", d, offline.config_keys, {"keypose": "x" * 64}, display) for d in (base, quiet, other)]
+    assert fp[0] == fp[1] != fp[2]
+    assert runner.fingerprint("offline", base, offline.config_keys, {"keypose": "x" * 64}) != runner.fingerprint(
+        "offline", quiet, offline.config_keys, {"keypose": "x" * 64})  # without the display keys it would change
+    made = Provenance(stage="offline", fingerprint=fp[0], config_yaml=runner._config_yaml(base, offline.config_keys), inputs={},
+                      package_version="0", wall_time_s=0.0, created_utc="")
+    runner.check_given_input(offline, made, quiet, Path("offline.mcap"), display)
+    with pytest.raises(ArtefactError, match=r"offline\.zmp_margin_m \(file 0\.02, run 0\.03\)"):
+        runner.check_given_input(offline, made, other, Path("offline.mcap"), display)
+    with pytest.raises(ArtefactError, match=r"offline\.progress"):
+        runner.check_given_input(offline, made, quiet, Path("offline.mcap"))

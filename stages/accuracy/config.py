@@ -54,7 +54,7 @@ class AccuracyConf:
     seed: int = integer(ge=0, doc="seed of the draws (the same draws for every method)")
     n_jobs: int = integer(ge=1, le=64, doc="joblib worker processes over the runs")
     chunk_runs: int = integer(ge=1, le=10000, doc="runs per joblib task (a task loads its pattern's world once)")
-    progress: bool = flag("a tqdm progress bar over the runs (stderr)")
+    progress: bool = flag("a tqdm progress bar over the runs (stderr)", display=True)
 
     def check(self, prefix: str) -> None:
         """At least one method, each once; sets distinct."""

@@ -70,7 +70,7 @@ class OfflineConf:
     max_sole_drift_rad: float = number(gt=0.0, le=1.0, doc="verification: allowed sole rotation drift [rad]")
     sample_rate_hz: float = number(gt=0.0, le=1e4, doc="dense samples written to offline.mcap [Hz]")
     render: bool = flag("TinyRenderer snapshot strip of the swing")
-    progress: bool = flag("a tqdm bar (stderr) over each solve's evaluations, with the speed at t_h and the worst violation")
+    progress: bool = flag("a tqdm bar (stderr) over each solve's evaluations, with the speed at t_h and the worst violation", display=True)
     starts: int = integer(ge=1, le=256, doc="multi-start: solves from perturbed starts; the best verified swing is written")
     start_sigma: float = number(ge=0.0, le=0.5, doc="multi-start: joint coefficient noise of starts 1.., fraction of each joint's range")
     start_hit_time_spread_s: float = number(ge=0.0, le=1.0, doc="multi-start: t_h of starts 1.. uniform within +- this of the first's [s]")

@@ -38,7 +38,7 @@ class SweepConf:
     map_z_m_s: list[float] = numbers(length=2, ge=-MAX_RATE_M_S, le=MAX_RATE_M_S, doc="Delta r_z range of the map [m/s]")
     map_points: list[int] = numbers(length=2, ge=2, le=101, integers=True, doc="map points along x and z (the issue: >= 9 x 9)")
     n_jobs: int = integer(ge=1, le=64, doc="joblib worker processes over the sweep's tasks")
-    progress: bool = flag("a tqdm progress bar over the sweep's cases (stderr)")
+    progress: bool = flag("a tqdm progress bar over the sweep's cases (stderr)", display=True)
 
     def check(self, prefix: str) -> None:
         """Ranges ordered, the resolution below the largest rate."""

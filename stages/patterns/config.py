@@ -39,7 +39,7 @@ class PatternsConf:
     ik_tolerance: float = number(gt=0.0, le=1e-3, doc="hitting key pose IK residual tolerance [m, rad]")
     ik_max_iterations: int = integer(ge=1, le=1000, doc="hitting key pose IK iterations")
     n_jobs: int = integer(ge=1, le=64, doc="joblib worker processes over the cells of one wave")
-    progress: bool = flag("a tqdm progress bar over the patterns (stderr)")
+    progress: bool = flag("a tqdm progress bar over the patterns (stderr)", display=True)
 
     def check(self, prefix: str) -> None:
         """Both cell counts odd."""

@@ -96,7 +96,7 @@ class ValidateConf:
     tail_s: float = number(ge=0.0, le=10.0, doc="a run goes on this long after its first failure [s]")
     model_period_s: float = number(gt=0.0, le=1.0, doc="refresh period of the PD's group inertias (mass matrix) [s]")
     sample_rate_hz: float = number(gt=0.0, le=1e4, doc="rate of /validate/samples [Hz]")
-    progress_every_s: float = number(ge=0.0, le=1e3, doc="progress line every this many simulated seconds (0: never)")
+    progress_every_s: float = number(ge=0.0, le=1e3, display=True, doc="progress line every this many simulated seconds (0: never)")
     render: bool = flag("snapshot strip")
     video: bool = flag("animated GIF of the run (TinyRenderer, slow)")
     video_fps: float = number(gt=0.0, le=120.0, doc="frames per second of the GIF")
