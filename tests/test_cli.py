@@ -166,8 +166,8 @@ def test_experiment_file_changes_only_its_keys(tmp_path):
 def test_no_arguments_run_the_whole_card(tmp_path):
     """``swingopt`` alone: model -> keypose -> offline (paper_cwc) -> validate -> online -> report, the log saying what
     runs and how long it typically takes; PyBullet's verdict on the planned swing is a success."""
+    from swingopt.stages.offline.messages import COLLISION_PAIRS_TOPIC, CollisionPairs, OfflineSummary
     from swingopt.stages.offline.messages import SUMMARY_TOPIC as OFFLINE_SUMMARY
-    from swingopt.stages.offline.messages import OfflineSummary
     from swingopt.stages.validate.messages import SUMMARY_TOPIC as VALIDATE_SUMMARY
     from swingopt.stages.validate.messages import ValidateSummary
 
@@ -177,8 +177,13 @@ def test_no_arguments_run_the_whole_card(tmp_path):
     log = (run / "cli.log").read_text()
     assert "stages: model -> keypose -> offline -> validate -> online" in log and "typically" in log
     assert "[3/5] offline: running (typically" in log
-    offline = read_artefact(run / "offline.mcap", expected_stage="offline").read_first(OFFLINE_SUMMARY, OfflineSummary)
-    assert offline.speed_at_hit_m_s > 14.5  # paper_cwc: 14.89 m/s measured (the paper preset's 15.6 does not execute)
+    offline_art = read_artefact(run / "offline.mcap", expected_stage="offline")
+    offline = offline_art.read_first(OFFLINE_SUMMARY, OfflineSummary)
+    assert offline.speed_at_hit_m_s > 14.5  # paper_cwc: 14.69 m/s measured (the paper preset's 15.6 does not execute)
+    pairs = offline_art.read_first(COLLISION_PAIRS_TOPIC, CollisionPairs)  # Eq. 13 over every pair PyBullet collides
+    sources = [p.source for p in pairs.pairs]
+    assert pairs.scope == "all" and pairs.pooled > 200 and sources[:18] == ["listed"] * 18 and len(sources) > 18
+    assert set(sources[18:]) <= {"start", "exchange"} and all(0 < p.margin_m <= 0.03 for p in pairs.pairs)
     verdict = read_artefact(run / "validate.mcap", expected_stage="validate").read_first(VALIDATE_SUMMARY, ValidateSummary).verdict
     assert verdict.success, verdict.detail
     read_artefact(run / "online.mcap", expected_stage="online")

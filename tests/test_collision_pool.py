@@ -18,9 +18,11 @@ from swingopt.robots.box_bound import BoxDistanceBound
 from swingopt.robots.box_distance import BoxPairDistances
 from swingopt.robots.link_pairs import candidate_pairs
 from swingopt.stages.keypose.stage import solve_key_poses
+from swingopt.stages.offline.artefact import collision_pairs_message
 from swingopt.stages.offline.families.base import DenseSwing
 from swingopt.stages.offline.families.collision import COLLISION_TOL_M, Collision
 from swingopt.stages.offline.problem import build_problem
+from swingopt.stages.offline.starts import apply_state, problem_state
 
 LOG = logging.getLogger("test")
 POOLED = "CHEST_LINK2-LARM_LINK7"
@@ -118,6 +120,14 @@ def test_a_pooled_pair_within_its_margin_fails_the_dense_check_and_joins_the_nlp
     (after,) = fam.margins(swing)
     assert after.where == POOLED and after.worst_margin == pytest.approx(margin.worst_margin)
     assert fam.discover(swing, off.refine_trigger) == []
+    # a fresh problem of the same swing (the main process after a start solved in a worker) takes the joined pairs
+    fresh = build_problem(swing_model, key_q, soles, off)
+    apply_state(fresh, problem_state(prob))
+    again = next(f for f in fresh.families if isinstance(f, Collision))
+    assert again.pairs.names == fam.pairs.names and again.sources == fam.sources and "exchange" in again.sources
+    assert np.array_equal(again.margins_m, fam.margins_m) and again.pool.names == fam.pool.names
+    record = collision_pairs_message(fresh, off)
+    assert [p.name for p in record.pairs] == fam.pairs.names and record.pooled == len(fam.pool.names) and record.scope == "all"
 
 
 def test_the_pairs_the_start_swing_brings_near_join_before_the_first_solve(swing_model, keys):

@@ -24,6 +24,7 @@ from swingopt.stages.offline.backends import get_backend
 from swingopt.stages.offline.backends.common import Backend, SolveResult
 from swingopt.stages.offline.exchange import Solution, solve_with_exchange
 from swingopt.stages.offline.messages import (
+    COLLISION_PAIRS_TOPIC,
     MARGINS_TOPIC,
     SAMPLES_TOPIC,
     SOLVER_TOPIC,
@@ -31,6 +32,7 @@ from swingopt.stages.offline.messages import (
     SUMMARY_TOPIC,
     SUPPORT_TOPIC,
     BSplineMessage,
+    CollisionPairs,
     ConstraintMargins,
     OfflineSummary,
     SolverLog,
@@ -44,6 +46,7 @@ SMALL = (
         "offline.n_ctrl=11", "offline.grid_rate_hz=10", "offline.sole_band_m=1e-3", "offline.sole_band_rad=2e-3",
     "offline.band_schedule=[]", "offline.max_sole_drift_m=5e-3", "offline.max_sole_drift_rad=1e-2", "offline.refinements=3",
     "offline.sample_rate_hz=100", "offline.render=false", "keypose.render=false",
+    "offline.collision_scope=listed",  # the golden figures below are the listed pairs' problem (tests/test_collision_pool.py: the pool)
 )
 SPEED_AT_HIT_M_S = 10.366866950951588
 HIT_TIME_S = 1.239000123927408
@@ -99,6 +102,9 @@ def test_offline_artefact_holds_spline_samples_margins_and_solver_log(small_run)
     assert summary.peak_speed_m_s >= summary.speed_at_hit_m_s - 1e-9
     keypose = read_artefact(small_run / "keypose.mcap").read_first("/keypose/support", SupportPolygon)
     assert art.read_first(SUPPORT_TOPIC, SupportPolygon) == keypose
+    pairs = art.read_first(COLLISION_PAIRS_TOPIC, CollisionPairs)
+    assert pairs.scope == "listed" and pairs.pooled == 0 and len(pairs.pairs) == 18
+    assert {p.source for p in pairs.pairs} == {"listed"} and {p.margin_m for p in pairs.pairs} == {0.03}
 
 
 @pytest.mark.slow

@@ -21,6 +21,7 @@ from swingopt.stages.keypose.messages import SupportPolygon
 from swingopt.stages.offline import messages as msg
 from swingopt.stages.offline.exchange import Solution
 from swingopt.stages.offline.families.base import DenseSwing
+from swingopt.stages.offline.families.collision import Collision
 from swingopt.stages.offline.families.limits import JointVelocity
 from swingopt.stages.offline.problem import SwingProblem
 from swingopt.stages.offline.speed_bound import SpeedBound, speed_bound
@@ -147,6 +148,15 @@ def write_samples(out: ArtefactWriter, figs: SwingFigures) -> None:
                                              zmp=figs.zmp[i], com=figs.com[i]), int(round(t * 1e9)))
 
 
+def collision_pairs_message(problem: SwingProblem, off) -> msg.CollisionPairs:
+    """``/offline/collision_pairs``: Eq. 13's pairs at the end, each with its margin and how it joined."""
+    fam = problem.family_of(Collision)
+    if fam is None:
+        return msg.CollisionPairs(off.collision_scope, [], 0)
+    pairs = [msg.CollisionPair(n, float(m), src) for n, m, src in zip(fam.pairs.names, fam.margins_m, fam.sources)]
+    return msg.CollisionPairs(off.collision_scope, pairs, 0 if fam.pool is None else len(fam.pool.pairs))
+
+
 def write_offline(out: ArtefactWriter, off, problem: SwingProblem, solution: Solution, margins: list[msg.FamilyMargin], figs: SwingFigures,
                   support: SupportPolygon, urdf: str, starts: msg.StartsLog | None = None) -> None:
     """Every channel and attachment of ``offline.mcap`` (``starts``: the multi-start spread; None: one start, its solve's)."""
@@ -160,6 +170,7 @@ def write_offline(out: ArtefactWriter, off, problem: SwingProblem, solution: Sol
     out.write(msg.SUMMARY_TOPIC, summary(figs, off), 0)
     out.write(msg.SUPPORT_TOPIC, support, 0)
     out.write(msg.STARTS_TOPIC, starts if starts is not None else single_start(problem, solution, margins, off), 0)
+    out.write(msg.COLLISION_PAIRS_TOPIC, collision_pairs_message(problem, off), 0)
     out.write("/robot/scene", scene_message(urdf, 0), 0)
     d, km = figs.dense, problem.km
     for i in range(0, len(d.t), max(1, int(round(off.sample_rate_hz / 50)))):

@@ -18,6 +18,7 @@ SOLVER_TOPIC = "/offline/solver"
 SUMMARY_TOPIC = "/offline/summary"
 SUPPORT_TOPIC = "/offline/support"
 STARTS_TOPIC = "/offline/starts"
+COLLISION_PAIRS_TOPIC = "/offline/collision_pairs"
 
 
 @message("swingopt.BSpline")
@@ -158,6 +159,26 @@ class OfflineSummary:
     settings: dict[str, Any] = field(metadata=doc("the offline config group"))
 
 
+@dataclass
+class CollisionPair:
+    """One link pair of Eq. 13 in the final NLP."""
+
+    name: str = field(metadata=doc("LINK_A-LINK_B"))
+    margin_m: float = field(metadata=doc("its epsilon_c [m] (a joined pair: less where its key-pose distance is less)"))
+    source: str = field(metadata=doc("listed (robot.yaml, offline.extra_collision_pairs), start (near the start swing) or "
+                                     "exchange (violated after a converged solve)"))
+
+
+@message("swingopt.CollisionPairs")
+@dataclass
+class CollisionPairs:
+    """The pairs Eq. 13 held at the end (``offline.collision_scope``); the dense check covered every other candidate."""
+
+    scope: str = field(metadata=doc("offline.collision_scope"))
+    pairs: list[CollisionPair]
+    pooled: int = field(metadata=doc("candidate pairs left outside the NLP (checked on the dense grid only)"))
+
+
 CHANNELS: dict[str, Any] = {SPLINE_TOPIC: BSplineMessage, SAMPLES_TOPIC: SwingSample, MARGINS_TOPIC: ConstraintMargins,
                             SOLVER_TOPIC: SolverLog, SUMMARY_TOPIC: OfflineSummary, SUPPORT_TOPIC: SupportPolygon,
-                            STARTS_TOPIC: StartsLog}
+                            STARTS_TOPIC: StartsLog, COLLISION_PAIRS_TOPIC: CollisionPairs}

@@ -32,6 +32,7 @@ from swingopt.robots.loader import SwingModel
 from swingopt.robots.support import SolePose
 from swingopt.stages.offline.backends import get_backend
 from swingopt.stages.offline.exchange import Solution, solve_with_exchange
+from swingopt.stages.offline.families.collision import Collision
 from swingopt.stages.offline.families.contact import MarginFamily
 from swingopt.stages.offline.messages import BSplineMessage, FamilyMargin, StartRun, StartsLog
 from swingopt.stages.offline.problem import SwingProblem, build_problem
@@ -135,9 +136,10 @@ def perturbed_starts(problem: SwingProblem, off, first: np.ndarray | None) -> li
 
 
 def problem_state(problem: SwingProblem) -> dict[str, Any]:
-    """What the exchange loop changed in a problem: the times added per family, the rows added per family."""
+    """What the exchange loop changed in a problem: the times added per family, the rows and the collision pairs added."""
     rows = {f.name: None if f.active_rows is None else f.active_rows.copy() for f in problem.families if isinstance(f, MarginFamily)}
-    return {"refined": {k: v.numpy().copy() for k, v in problem.refined.items()}, "rows": rows}
+    pairs = {f.name: f.joined() for f in problem.families if isinstance(f, Collision)}
+    return {"refined": {k: v.numpy().copy() for k, v in problem.refined.items()}, "rows": rows, "pairs": pairs}
 
 
 def apply_state(problem: SwingProblem, state: dict[str, Any]) -> None:
@@ -147,6 +149,8 @@ def apply_state(problem: SwingProblem, state: dict[str, Any]) -> None:
     for fam in problem.families:
         if isinstance(fam, MarginFamily) and fam.name in state["rows"]:
             fam.active_rows = state["rows"][fam.name]
+        if isinstance(fam, Collision) and fam.name in state["pairs"]:
+            fam.rejoin(state["pairs"][fam.name])
 
 
 def solve_start(model: SwingModel, key_poses: np.ndarray, soles: dict[str, SolePose], off, x_raw: np.ndarray, index: int,

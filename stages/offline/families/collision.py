@@ -157,6 +157,7 @@ class Collision(Family, name="collision", unit="m", quantity="pair distance (box
         super().__init__(ctx.problem, COLLISION_TOL_M)
         self.pairs, self.collision_margin_m, self.collision_geometry = pairs, collision_margin_m, collision_geometry
         self.margins_m = np.full(len(pairs.names), collision_margin_m)
+        self.sources = ["listed"] * len(pairs.names)
         self.pool, self._off, self._model = pool, ctx.off, ctx.model
         self.screen = ctx.off.collision_screen_m
         self._pair_dofs: list[np.ndarray] | None = None
@@ -214,7 +215,7 @@ class Collision(Family, name="collision", unit="m", quantity="pair distance (box
             reach = self.screen or 0.0
             swing = self.problem.dense_swing(x, self._off.verify_rate_hz)
             worst = self.pool.clearance(swing, reach).min(0)
-            joined = self._join(worst < reach, worst)
+            joined = self._join(worst < reach, worst, "start")
             if joined:
                 log.info("offline: collision: %d pairs beyond the listed ones within %.0f cm of their margin at the start join "
                          "Eq. 13: %s", len(joined), 100 * reach, ", ".join(joined))
@@ -225,11 +226,22 @@ class Collision(Family, name="collision", unit="m", quantity="pair distance (box
         if self.pool is None or not self.pool.pairs:
             return []
         worst = self.pool.clearance(swing).min(0)
-        return self._join(worst < -trigger * self.tolerance, worst)
+        return self._join(worst < -trigger * self.tolerance, worst, "exchange")
 
-    def _join(self, found: np.ndarray, worst: np.ndarray) -> list[str]:
-        """Move the pool pairs with ``found`` (n_pool,) bool into the NLP; returns their labels with their margins and
-        ``worst`` (n_pool,) clearances [m]."""
+    def joined(self) -> list[tuple[str, str]]:
+        """(pair label, source) of the pairs the pool added (the state a fresh problem needs: :meth:`rejoin`)."""
+        return [(n, src) for n, src in zip(self.pairs.names, self.sources) if src != "listed"]
+
+    def rejoin(self, joined: list[tuple[str, str]]) -> None:
+        """Add the pool pairs ``joined`` (:meth:`joined` of another problem of the same swing) to this family."""
+        for source in dict.fromkeys(src for _, src in joined):
+            names = {n for n, src in joined if src == source}
+            if self.pool is not None:
+                self._join(np.array([n in names for n in self.pool.names]), np.zeros(len(self.pool.names)), source)
+
+    def _join(self, found: np.ndarray, worst: np.ndarray, source: str) -> list[str]:
+        """Move the pool pairs with ``found`` (n_pool,) bool into the NLP (``source``: start or exchange); returns their
+        labels with their margins and ``worst`` (n_pool,) clearances [m]."""
         if self.pool is None or not found.any():
             return []
         clearance = dict(zip(self.pool.names, worst))
@@ -239,6 +251,7 @@ class Collision(Family, name="collision", unit="m", quantity="pair distance (box
             self.pairs.close()
         self.pairs = pair_distances(self._model, self._off, names)
         self.margins_m = np.concatenate([self.margins_m, margins])
+        self.sources += [source] * len(joined)
         self._pair_dofs = None
         return [f"{a}-{b} (margin {m * 100:.1f} cm, clearance {clearance[f'{a}-{b}'] * 100:+.1f} cm)" for (a, b), m in zip(joined, margins)]
 
