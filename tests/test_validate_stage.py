@@ -35,6 +35,7 @@ SMALL = (
     "offline.sole_band_rad=2e-3",
     "offline.band_schedule=[]", "offline.max_sole_drift_m=5e-3", "offline.max_sole_drift_rad=1e-2", "offline.refinements=5",
     "offline.sample_rate_hz=100", "offline.render=false", "keypose.render=false",
+    "offline.collision_scope=listed",  # the validator's known plans (the slip, the cwc swing): the listed pairs' problem
 )
 
 
