@@ -26,9 +26,10 @@ class OfflineStage(Stage):
     summary = "optimal B-spline swing, Eqs. 9-15, verified at 1 kHz"
     work = "swingopt.stages.offline.stage"  # preflight(conf), run(ctx, out); imported when the stage checks or runs
 
-    TYPICAL_S = {"paper": 70.0, "paper_cwc": 130.0}
-    """Stage wall time per preset, one start, measured 2026-12-21 on 2 cores, quiet: paper 69 s; paper_cwc 112 s and
-    144 s in two runs (the machine's own spread; docs/solver_choice.md)."""
+    TYPICAL_S = {"paper": 70.0, "paper_cwc": 250.0}
+    """Stage wall time per preset, one start, on 2 cores: paper 69 s (2026-12-21, quiet, the listed pairs only);
+    paper_cwc 275 s and 250 s (2026-12-22, Eq. 13 over every pair, beside one and two other solves; 112-144 s quiet on
+    the listed pairs: docs/solver_choice.md, docs/offline.md)."""
 
     def typical_s(self, conf: Any) -> float | None:
         off = conf.offline
