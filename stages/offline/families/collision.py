@@ -122,16 +122,14 @@ class PairPool:
 
     def take(self, names: list[str]) -> tuple[list[tuple[str, str]], np.ndarray]:
         """Remove the pairs ``names`` from the pool; returns them and their margins [m]."""
-        picked = [i for i, n in enumerate(self.names) if n in set(names)]
+        wanted = set(names)
+        picked = [i for i, n in enumerate(self.names) if n in wanted]
         pairs, margins = [self.pairs[i] for i in picked], self.margins_m[picked]
-        rest = [i for i in range(len(self.pairs)) if i not in set(picked)]
+        rest = [i for i, n in enumerate(self.names) if n not in wanted]
         self.pairs, self.margins_m = [self.pairs[i] for i in rest], self.margins_m[rest]
         self._exact.close()
         self._build()
         return pairs, margins
-
-    def close(self) -> None:
-        self._exact.close()
 
 
 class Collision(Family, name="collision", unit="m", quantity="pair distance (boxes or capsules) minus epsilon_c"):
