@@ -1,0 +1,15 @@
+# The fastest swing that executes: robust.yaml's margins (velocity 0.95 of the limits, contact wrench cone at mu 0.55)
+# with Eq. 12 on every piece's Bernstein coefficients (the tighter sufficient condition, docs/offline.md "A tighter
+# hull") and Eq. 13 over every pair PyBullet collides (collision_scope: all, paper.yaml).
+# Measured 2026-12-22 (2 cores, beside two other solves, 793 s): 16.19 m/s at t_h 1.439 s planned, verified at 1 kHz;
+# PyBullet nominal 16.20 m/s (+0.1 %), with the ball a success; robustness 7 of 11 (mass x0.9 / x1.1 and delay 5 ms:
+# velocity_limit on RARM_JOINT1 / LARM_JOINT1; delay 10 ms falls standing, as every plan does). 5 exchange rounds
+# left it 1.1 mm outside the ZMP tolerance; 8 converge.
+# Run: swingopt 'stages=[offline,validate]' offline=robust_bernstein validate.robustness.enabled=true
+defaults:
+  - robust
+  - _self_
+
+preset: robust_bernstein
+hull: bernstein
+refinements: 8
