@@ -211,6 +211,7 @@ def run_stages(conf: Any, conf_dict: dict[str, Any], run_dir: Path, registry: Re
     for name in order:  # check every stage's config before any artefact is written
         stages[name].preflight(conf)
     log.info("stages: %s (run dir %s)%s", " -> ".join(order), run_dir, _typically(stages, order, conf))
+    display = registry.display_keys()
     records = []
     for k, name in enumerate(order, 1):
         stage = stages[name]
@@ -224,7 +225,7 @@ def run_stages(conf: Any, conf_dict: dict[str, Any], run_dir: Path, registry: Re
                 if prov is None:
                     raise ArtefactError(inputs[dep], f"input of stage '{name}' is missing or invalid")
                 digests[dep] = prov.content_sha256
-        fp = fingerprint(name, conf_dict, stage.config_keys, digests, registry.display_keys())
+        fp = fingerprint(name, conf_dict, stage.config_keys, digests, display)
         path = run_dir / stage.produces()
         prov = read_provenance(path)
         if prov is not None and prov.fingerprint == fp and not conf.force:
