@@ -46,8 +46,9 @@ def _configurations(swing_model, keys: np.ndarray, n: int = 40, seed: int = 3) -
 
 @pytest.mark.parametrize("softness_m", [0.0, 0.005])
 def test_the_capsule_bound_never_exceeds_the_pybullet_box_distance(swing_model, keys, softness_m):
-    """For every candidate pair and configuration: bound <= PyBullet's (soft) box distance, and the bound is tight to
-    a few cm on the pairs that come close (a bound of -inf everywhere would pass the first check, not this one)."""
+    """For every candidate pair and configuration: bound <= PyBullet's (soft) box distance, and the bound rules the far
+    pairs out (> 95 % of the entries over 20 cm apart bound above 5 cm: a bound of -inf everywhere passes the first
+    check, not this one)."""
     pairs = candidate_pairs(swing_model)
     q = torch.as_tensor(_configurations(swing_model, keys[0]))
     bound = BoxDistanceBound(swing_model.kinematics, swing_model.urdf, pairs, softness_m=softness_m)(q).numpy()
