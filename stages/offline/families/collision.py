@@ -235,14 +235,14 @@ class Collision(Family, name="collision", unit="m", quantity="pair distance (box
         for source in dict.fromkeys(src for _, src in joined):
             names = {n for n, src in joined if src == source}
             if self.pool is not None:
-                self._join(np.array([n in names for n in self.pool.names]), np.zeros(len(self.pool.names)), source)
+                self._join(np.array([n in names for n in self.pool.names]), None, source)
 
-    def _join(self, found: np.ndarray, worst: np.ndarray, source: str) -> list[str]:
+    def _join(self, found: np.ndarray, worst: np.ndarray | None, source: str) -> list[str]:
         """Move the pool pairs with ``found`` (n_pool,) bool into the NLP (``source``: start or exchange); returns their
-        labels with their margins and ``worst`` (n_pool,) clearances [m]."""
+        labels with their margins and, where given, ``worst`` (n_pool,) clearances [m]."""
         if self.pool is None or not found.any():
             return []
-        clearance = dict(zip(self.pool.names, worst))
+        clearance = {} if worst is None else dict(zip(self.pool.names, worst))
         joined, margins = self.pool.take([n for n, f in zip(self.pool.names, found) if f])
         names = list(self.pairs.pairs) + joined
         if isinstance(self.pairs, BoxPairDistances):
@@ -251,7 +251,8 @@ class Collision(Family, name="collision", unit="m", quantity="pair distance (box
         self.margins_m = np.concatenate([self.margins_m, margins])
         self.sources += [source] * len(joined)
         self._pair_dofs = None
-        return [f"{a}-{b} (margin {m * 100:.1f} cm, clearance {clearance[f'{a}-{b}'] * 100:+.1f} cm)" for (a, b), m in zip(joined, margins)]
+        shown = {n: f", clearance {c * 100:+.1f} cm" for n, c in clearance.items()}
+        return [f"{a}-{b} (margin {m * 100:.1f} cm{shown.get(f'{a}-{b}', '')})" for (a, b), m in zip(joined, margins)]
 
     def pair_dofs(self) -> list[np.ndarray]:
         """Per pair, the DoFs its distance can depend on: the root and the joints on both links' chains."""
