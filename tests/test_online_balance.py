@@ -261,3 +261,38 @@ def test_the_most_violated_rows_join_first_by_their_family_scale(monkeypatch):
     assert balance._most_violated(deficit, scale, violated).tolist() == violated.tolist()
     monkeypatch.setattr(balance, "ROW_BATCH", None)
     assert balance._most_violated(deficit, scale, violated) is violated
+
+
+def test_every_reduced_direction_keeps_t_c_and_moves_a_control_point_after_it(ctx):
+    """K(t_c) keeps theta, theta', theta'' at t_c (UniformBSpline's own evaluation) and leaves out the null-space
+    directions that only move control points before t_c (no row after t_c sees them): the Hessian is then positive
+    definite on its own, not by the regularisation."""
+    mod, plan = _fresh(ctx), ctx.plan
+    lr, sp = mod.model.rows, plan.spline
+    dropped = 0
+    for tc in (0.0, 0.9, 1.2, 1.25):  # the fifth knot interval starts at 1.156 s
+        ub = mod.basis_at(tc)
+        for j in range(ub.kernel.shape[1]):
+            delta = np.zeros((sp.n_ctrl, plan.ctrl.shape[1]))
+            delta[:, balance_columns(plan)[0]] = ub.to_ctrl[:, j]
+            assert np.abs(_derivatives(ctx, delta, tc)).max() < 1e-10
+        sc = min(int(np.floor(tc / sp.spacing)), sp.n_intervals - 1)
+        sv = np.linalg.svd(ub.to_ctrl[sc:], compute_uv=False)
+        assert sv.min() > 1e-6 * sv.max()  # every direction moves a point active from t_c on
+        assert np.linalg.eigvalsh(ub.hessian).min() > 1e3 * balance.REGULARISATION
+        cont = np.vstack([sp.basis(torch.tensor([tc], dtype=DT), o).numpy() @ lr.null for o in range(3)])
+        s_cont = np.linalg.svd(cont, compute_uv=False)
+        dropped += lr.null.shape[1] - int(np.sum(s_cont > 1e-10 * max(1.0, s_cont.max()))) - ub.kernel.shape[1]
+    assert dropped > 0  # some t_c had directions that only move the past
+
+
+def test_the_kept_row_values_follow_the_model_over_updates(ctx):
+    """The per-sample rows' values the method keeps (each update adds its step's change) equal the first-order model
+    evaluated afresh at the plan, after every update, from the update's t_c on."""
+    mod, plan = _fresh(ctx), ctx.plan
+    for k, tc in enumerate((0.3, 0.5, 0.7, 0.9)):
+        res = mod.update(tc, Target(plan.hit_position + np.array([0.01, 0.0, -0.02]) * (k + 1), plan.hit_normal))
+        assert res.status == "applied"
+        samples, kept = mod._sample_values  # the cache under test
+        first = mod.basis_at(tc).rows.first
+        np.testing.assert_allclose(kept[first:], samples.predict(mod.coordinates)[first:], rtol=0, atol=1e-10)

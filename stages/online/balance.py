@@ -5,8 +5,12 @@ Variables. The control points of the torso and both arms (:data:`BALANCE_GROUPS`
 offline problem's coordinates Z of P = P_part + N Z (Eq. 10's start and end conditions hold for every Z), restricted
 to the changes that leave theta, theta' and theta'' at t_c unchanged (C^2 continuity, so that the feed-forward
 torques and the planned ZMP do not jump at t_c): Delta Z_j = K(t_c) y_j with K(t_c) (n_free, f) an orthonormal basis
-of the null space of [B(t_c); B'(t_c); B''(t_c)] N (f = 5 per DoF on paper_cwc after t = 0.29 s, 8 at t_c = 0). The
-changes before t_c that this allows are never sampled again. The root and the legs do not change
+of the null space of [B(t_c); B'(t_c); B''(t_c)] N that moves a control point active from t_c on (f = 5 per DoF on
+paper_cwc from t = 0.29 s, 8 at t_c = 0, 4 from the fifth knot interval on, 1.16 s: the null space's fifth direction there
+only moves points before t_c, which no row after t_c, nor theta(t_h), depends on; left out, because it made the QP's
+Hessian singular but for the regularisation, and those late updates, the slowest, 1.5-2 times slower: measured on the
+robust_bernstein swing, whole-update CPU p99 10.2-13.4 -> 6.7-7.0 ms). The changes before t_c that this allows are never
+sampled again. The root and the legs do not change
 (:func:`balance_columns` says why).
 
 Each update at t_c, for the target (r, n):
@@ -258,6 +262,8 @@ class BalanceModifier:
         self._last_qp: tuple[QPData, np.ndarray] | None = None
         self._last_active = np.zeros(self.model.rows.n_ids, bool)  # by row id: active at the last optimum
         self._samples = self.model.rows.samples  # the per-sample rows' linearisation in use
+        self._sample_values: tuple[SampleRows, np.ndarray] | None = None  # its rows' values at the current plan (kept
+        # current after each update's t_c: an update adds its step's change there, no update looks back before it)
         self._pending: tuple[float, SampleRows] | None = None  # a linearisation at a recent plan and when it is ready
         self._request: float | None = None  # an update asked for a linearisation at its plan
         self.background_times_s: list[float] = []
@@ -296,6 +302,10 @@ class BalanceModifier:
         _, sv, vh = np.linalg.svd(cont)
         kernel = vh[int(np.sum(sv > 1e-10 * max(1.0, float(sv.max(initial=0.0))))):].T
         sc = self._basis.interval(tc, "current_time")
+        _, sv, vh = np.linalg.svd((lr.null @ kernel)[sc:], full_matrices=False)  # of those, the ones that move a point from t_c on
+        moving = int(np.sum(sv > 1e-10 * max(1.0, float(sv.max(initial=0.0)))))
+        if moving < kernel.shape[1]:  # (otherwise K stays as it is: the trust region is a box in its coordinates)
+            kernel = kernel @ vh[:moving].T
         to_ctrl = lr.null @ kernel
         block = to_ctrl[sc:].T @ to_ctrl[sc:] + REGULARISATION * np.eye(kernel.shape[1])  # S: the points active from t_c on
         pull = np.kron(np.diag(self._weights), to_ctrl[sc:].T @ lr.null[sc:])
@@ -311,11 +321,12 @@ class BalanceModifier:
         """The update bases of every update time before t_h, and one solve on a copy (first calls are slow)."""
         times = [float(t) for t in update_times if t < self.plan.hit_time]
         for t in times:
-            self.basis_at(t)
+            self.basis_at(t).rows.reduced(self._samples)
         if times:
             saved = (self._ctrl.copy(), self._d.copy(), self._last_active)
             self._update(times[len(times) // 2], Target(self.plan.hit_position + 1e-3 * self.plan.hit_normal, self.plan.hit_normal))
             self._ctrl, self._d, self._last_active = saved
+            self._sample_values = None
 
     # ------------------------------------------------------------------ update
     def update(self, current_time: float, target: Target) -> UpdateResult:
@@ -336,8 +347,11 @@ class BalanceModifier:
         if self._request is None:
             return
         t0 = time.perf_counter()
-        self._pending = (self._request + RELINEARISE_LATENCY_S * self.plan.time_scale, self.model.rows.linearise(self._ctrl))
-        self._request = None
+        ready, samples = self._request + RELINEARISE_LATENCY_S * self.plan.time_scale, self.model.rows.linearise(self._ctrl)
+        for tc, ub in self._prepared.items():
+            if tc >= ready:  # the update times that will use it: their rows in the reduced coordinates
+                ub.rows.reduced(samples)
+        self._pending, self._request = (ready, samples), None
         self.background_times_s.append(time.perf_counter() - t0)
 
     def _update(self, current_time: float, target: Target) -> UpdateResult:
@@ -367,6 +381,8 @@ class BalanceModifier:
         delta_p = ub.to_ctrl @ ys.T  # (n_ctrl, n_cols)
         self._ctrl[:, self._columns] += delta_p
         self._d += (ub.kernel @ ys.T).T.reshape(-1)
+        if self._sample_values is not None and self._sample_values[0] is self._samples:
+            self._sample_values[1][ub.rows.first:] += ub.rows.reduced(self._samples) @ y
         arm = [self._columns.index(int(c)) for c in self.plan.arm_columns]
         h = self._basis.interval(self.plan.hit_time, "hit_time")
         c = self._basis.interval(ub.current_time, "current_time")
@@ -378,7 +394,9 @@ class BalanceModifier:
     def _solve(self, ub: UpdateBasis, task: TaskRows) -> StepOutcome:
         """Screen, solve, check, bring violated rows back (see the module docstring); with the task as a penalty when
         it cannot be met."""
-        value = ub.rows.values(self._d, self._samples)
+        if self._sample_values is None or self._sample_values[0] is not self._samples:
+            self._sample_values = (self._samples, self._samples.predict(self._d))
+        value = ub.rows.values(self._d, self._samples, self._sample_values[1])
         need = np.minimum(value, ub.headroom) - value  # each row: a y >= need
         eq, eq_rhs, speed_row, speed_rhs = self._task_rows(ub, task)
         exact = QPData(ub.hessian, ub.pull @ self._d if CUMULATIVE else np.zeros(len(ub.hessian)), eq, eq_rhs, speed_row, speed_rhs,
@@ -409,12 +427,8 @@ class BalanceModifier:
         h_e, h_c = ub.hessian_inverse @ qp.eq_matrix.T, ub.hessian_inverse @ qp.linear  # qp.hessian is ub.hessian
         lam = np.linalg.solve(qp.eq_matrix @ h_e, qp.eq_rhs + qp.eq_matrix @ h_c)
         y = h_e @ lam - h_c
-        change = ub.rows.change(self._step(ub, y), self._samples)
+        change = ub.rows.change(y, self._samples)
         return _most_violated(need - change, ub.screen, change < need - CHECK_TOLERANCE) | self._last_active[ub.rows.ids]
-
-    def _step(self, ub: UpdateBasis, y: np.ndarray) -> np.ndarray:
-        """vec(Delta Z) over (column, free) of reduced coordinates y."""
-        return (ub.kernel @ y.reshape(len(self._columns), -1).T).T.reshape(-1)
 
     def _rounds(self, ub: UpdateBasis, need: np.ndarray, active: np.ndarray, base: QPData) -> tuple[QPSolution, np.ndarray | None]:
         """Solve ``base`` with the active rows, add the rows the solution violates, again (at most :data:`MAX_ROUNDS`)."""
@@ -433,7 +447,7 @@ class BalanceModifier:
             self._last_qp = (qp, rows)
             if sol.status != "optimal" or sol.y is None:
                 return sol, None
-            change = ub.rows.change(self._step(ub, sol.y), self._samples)
+            change = ub.rows.change(sol.y, self._samples)
             violated = (change < need - CHECK_TOLERANCE) & ~active
             if not violated.any():
                 self._remember(sol, ub, rows, len(qp.eq_rhs))

@@ -302,20 +302,37 @@ class CandidateRows:
                                                                              for lim, p in zip(rows.limits, self.pieces)])
         self.size = len(self.ids)
         self._n_samples = len(rows.samples.values) - self.first
+        self._reduced: list[tuple[SampleRows, np.ndarray]] = []  # the last two linearisations' J K
 
-    def values(self, d: np.ndarray, samples: SampleRows) -> np.ndarray:
+    def reduced(self, samples: SampleRows) -> np.ndarray:
+        """(R'_s, n_cols f) the per-sample rows after t_c in the reduced coordinates: J K (per DoF), so that a step y
+        changes them by ``reduced(samples) @ y``. Computed once per linearisation ``samples`` and kept for the last two
+        (the one in use and a pending one: :meth:`~swingopt.stages.online.balance.BalanceModifier.prepare` and the
+        background job compute it before an update needs it)."""
+        for held, matrix in self._reduced:
+            if held is samples:
+                return matrix
+        n_cols, n_free = len(self.rows.columns), self.kernel.shape[0]
+        jac = samples.jacobian[self.first:].reshape(self._n_samples, n_cols, n_free) @ self.kernel
+        matrix = np.ascontiguousarray(jac.reshape(self._n_samples, -1))
+        self._reduced = [*self._reduced[-1:], (samples, matrix)]
+        return matrix
+
+    def values(self, d: np.ndarray, samples: SampleRows, sample_values: np.ndarray | None = None) -> np.ndarray:
         """(R',) every candidate row's first-order value at Z_0 + d, the per-sample rows from their linearisation
-        ``samples`` (the rows' own, or one at a more recent plan)."""
-        parts = [samples.predict(d, self.first)]
+        ``samples`` (the rows' own, or one at a more recent plan), or taken from ``sample_values`` (R,) when given
+        (``samples.predict(d)``, kept current by the caller)."""
+        parts = [samples.predict(d, self.first) if sample_values is None else sample_values[self.first:]]
         parts += [lim.predict(d, p).reshape(-1) for lim, p in zip(self.rows.limits, self.pieces)]
         return np.concatenate(parts)
 
-    def change(self, step: np.ndarray, samples: SampleRows) -> np.ndarray:
-        """(R',) the change of every candidate row for a step ``step`` of vec(Z) (linear)."""
-        parts = [samples.jacobian[self.first:] @ step]
+    def change(self, y: np.ndarray, samples: SampleRows) -> np.ndarray:
+        """(R',) the change of every candidate row for a step of the reduced coordinates ``y`` (n_cols f) (linear)."""
+        parts = [self.reduced(samples) @ y]
         n_cols = len(self.rows.columns)
-        for lim, p in zip(self.rows.limits, self.pieces):
-            c = step.reshape(n_cols, -1) @ lim.zmatrix[p].T
+        ys = y.reshape(n_cols, -1)
+        for red in self.reduced_limits:
+            c = ys @ red.T
             parts.append(np.stack([-c, c]).reshape(-1))
         return np.concatenate(parts)
 
@@ -329,8 +346,7 @@ class CandidateRows:
         dense = sel < self._n_samples
         n_dense = int(dense.sum())
         if n_dense:
-            jac = samples.jacobian[self.first + sel[dense]].reshape(n_dense, n_cols, self.kernel.shape[0]) @ self.kernel
-            out[dense] = jac.reshape(n_dense, -1)
+            out[dense] = self.reduced(samples)[sel[dense]]
         start = self._n_samples
         for red, p in zip(self.reduced_limits, self.pieces):
             stop = start + 2 * n_cols * len(p)
