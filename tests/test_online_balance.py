@@ -296,3 +296,23 @@ def test_the_kept_row_values_follow_the_model_over_updates(ctx):
         samples, kept = mod._sample_values  # the cache under test
         first = mod.basis_at(tc).rows.first
         np.testing.assert_allclose(kept[first:], samples.predict(mod.coordinates)[first:], rtol=0, atol=1e-10)
+
+
+def test_the_pairs_the_offline_nlp_joined_are_the_balance_rows_pairs_too(ctx):
+    """/offline/collision_pairs' joined pairs (not the listed ones) reach the plan and the balance QP's Eq. 13 rows."""
+    from swingopt.stages.offline.families.collision import Collision
+    from swingopt.stages.offline.messages import CollisionPair, CollisionPairs
+    from swingopt.stages.online.balance_rows import plan_problem
+    from swingopt.stages.online.plan import joined_pairs
+
+    record = CollisionPairs("all", [CollisionPair("RACKET-CHEST_LINK0", 0.03, "listed"), CollisionPair("LARM_LINK7-RACKET", 0.03,
+                                    "exchange"), CollisionPair("LLEG_LINK2-RLEG_LINK2", 0.02, "start")], 300)
+    assert joined_pairs(record) == (("LARM_LINK7", "RACKET"), ("LLEG_LINK2", "RLEG_LINK2")) and joined_pairs(None) == ()
+
+    def names(plan):
+        fam = next(f for f in plan_problem(plan, ctx.sm, ctx.soles, ctx.conf.offline).families if isinstance(f, Collision))
+        return set(fam.pairs.names), fam.pool
+
+    before, pool = names(ctx.plan)
+    after, _ = names(replace(ctx.plan, collision_pairs=joined_pairs(record)))
+    assert pool is None and "LARM_LINK7-RACKET" not in before and after - before == {"LARM_LINK7-RACKET", "LLEG_LINK2-RLEG_LINK2"}

@@ -150,11 +150,14 @@ def plan_problem(plan: SwingPlan, sm: SwingModel, soles: dict[str, SolePose], of
         sm: the swing model.
         soles: the plan's fixed soles.
         off: the ``offline`` config group (the families' settings; :data:`ONLINE_MARGINS` replace its margins,
-            :data:`EXTRA_COLLISION_PAIRS` join its pairs).
+            :data:`EXTRA_COLLISION_PAIRS` and the plan's own joined pairs, :attr:`SwingPlan.collision_pairs`, join its
+            pairs; no pool: the online rows are those pairs', ``collision_scope: listed``).
     """
     msg = plan.message
     pairs = [list(p) for p in off.extra_collision_pairs] + [list(p) for p in EXTRA_COLLISION_PAIRS]
-    settings = {"n_ctrl": msg.n_ctrl, "degree": msg.degree, "duration_s": msg.duration_s, "extra_collision_pairs": pairs, **ONLINE_MARGINS}
+    pairs += [list(p) for p in plan.collision_pairs if list(p) not in pairs and list(p)[::-1] not in pairs]
+    settings = {"n_ctrl": msg.n_ctrl, "degree": msg.degree, "duration_s": msg.duration_s, "extra_collision_pairs": pairs,
+                "collision_scope": "listed", **ONLINE_MARGINS}
     online_off = dataclasses.replace(off, **settings)
     ctrl = torch.as_tensor(np.array(plan.ctrl))
     ends = torch.tensor([0.0, plan.hit_time, plan.spline.duration], dtype=DT)

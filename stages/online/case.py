@@ -24,14 +24,14 @@ from swingopt.pipeline.artefacts import read_artefact
 from swingopt.robots.loader import SwingModel, build_swing_model
 from swingopt.robots.support import SolePose
 from swingopt.stages.keypose.messages import SupportPolygon
-from swingopt.stages.offline.messages import SPLINE_TOPIC, SUPPORT_TOPIC, BSplineMessage
+from swingopt.stages.offline.messages import COLLISION_PAIRS_TOPIC, SPLINE_TOPIC, SUPPORT_TOPIC, BSplineMessage, CollisionPairs
 from swingopt.stages.online.hook import OnlineHook, ReferenceUpdate, UpdateRecord
 from swingopt.stages.online.linear import ExactReference, FirstOrderReference, RecentredReference, Sensitivities
 from swingopt.stages.online.linear import sensitivities as linear_sensitivities
 from swingopt.stages.online.messages import LatencyFigures, OnlineCase
 from swingopt.stages.online.modifier import ModifierContext, make_modifier, modifier_class
 from swingopt.stages.online.physics import Physics, RunResult
-from swingopt.stages.online.plan import SwingPlan, check_racket_arm, load_plan
+from swingopt.stages.online.plan import SwingPlan, check_racket_arm, joined_pairs, load_plan
 from swingopt.stages.online.schedule import Schedule, TargetPath, make_schedule
 from swingopt.stages.validate.reference import sole_poses
 
@@ -97,7 +97,8 @@ def load_world(conf: Any, offline_path: Path | str, sensitivities: Sensitivities
     sm = build_swing_model(conf.robot, urdf=art.attachments["robot.urdf"].decode())
     spline = art.read_first(SPLINE_TOPIC, BSplineMessage)
     check_racket_arm(art.path, sm, spline)
-    plan = load_plan(sm, spline, conf.validate.time_scale)
+    record = art.read_first(COLLISION_PAIRS_TOPIC, CollisionPairs) if COLLISION_PAIRS_TOPIC in art.channels else None
+    plan = load_plan(sm, spline, conf.validate.time_scale, joined_pairs(record))
     on = conf.online
     schedule = make_schedule(plan.hit_time_s, on.stop_before_hit_s, on.update_period_s, conf.validate.time_step_s)
     soles = sole_poses(art.read_first(SUPPORT_TOPIC, SupportPolygon), sm)

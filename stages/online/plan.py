@@ -28,7 +28,7 @@ from swingopt.pipeline.errors import ArtefactError
 from swingopt.robots.assembly import SWEET_SPOT_FRAME
 from swingopt.robots.bspline import UniformBSpline
 from swingopt.robots.loader import SwingModel
-from swingopt.stages.offline.messages import BSplineMessage
+from swingopt.stages.offline.messages import BSplineMessage, CollisionPairs
 from swingopt.stages.online.arm_chain import ArmChain
 from swingopt.stages.online.arm_qp import LocalBasis
 
@@ -64,6 +64,8 @@ class SwingPlan:
         hit_normal: (3,) n_0, the planned face normal at t_h.
         base_twist: (6,) [v_b; omega_b] of the chain's base link at t_h (plan time) [m/s, rad/s].
         base_origin: (3,) p_b, the base link's origin at t_h [m].
+        collision_pairs: the link pairs the offline NLP's Eq. 13 held beyond robot.yaml's and
+            ``offline.extra_collision_pairs`` (``/offline/collision_pairs``, the pool's joins; empty when not known).
     """
 
     message: BSplineMessage
@@ -81,6 +83,7 @@ class SwingPlan:
     hit_normal: np.ndarray
     base_twist: np.ndarray
     base_origin: np.ndarray
+    collision_pairs: tuple[tuple[str, str], ...] = ()
 
     @property
     def hit_time_s(self) -> float:
@@ -156,13 +159,21 @@ def check_racket_arm(path: Path | str, sm: SwingModel, spline: BSplineMessage) -
         raise ArtefactError(path, f"its robot.urdf has no {SWEET_SPOT_FRAME!r} frame: no racket to move")
 
 
-def load_plan(sm: SwingModel, spline: BSplineMessage, time_scale: float) -> SwingPlan:
+def joined_pairs(record: CollisionPairs | None) -> tuple[tuple[str, str], ...]:
+    """The pairs of ``/offline/collision_pairs`` that joined Eq. 13 from the pool (source ``start`` or ``exchange``)."""
+    if record is None:
+        return ()
+    return tuple((a, b) for a, b in (p.name.split("-", 1) for p in record.pairs if p.source != "listed"))
+
+
+def load_plan(sm: SwingModel, spline: BSplineMessage, time_scale: float, collision_pairs: tuple[tuple[str, str], ...] = ()) -> SwingPlan:
     """The :class:`SwingPlan` of ``spline`` (call :func:`check_racket_arm` first).
 
     Args:
         sm: the swing model of the artefact's ``robot.urdf``.
         spline: the ``/offline/spline`` message.
         time_scale: ``validate.time_scale`` (s > 0).
+        collision_pairs: :attr:`SwingPlan.collision_pairs` (:func:`joined_pairs` of the artefact's record).
     """
     km = sm.kinematics
     curve = UniformBSpline(spline.n_ctrl, spline.degree, spline.duration_s)
@@ -183,5 +194,5 @@ def load_plan(sm: SwingModel, spline: BSplineMessage, time_scale: float) -> Swin
         arm_joints=arm, arm_columns=cols, velocity_limits=np.asarray(km.limits.velocity, np.float64)[joints] / time_scale,
         lower=np.asarray(km.limits.lower, np.float64)[joints], upper=np.asarray(km.limits.upper, np.float64)[joints],
         chain=chain, hit_position=kin.position.copy(), hit_normal=kin.rotation[:, NORMAL_AXIS].copy(),
-        base_twist=base_jac @ qd_h.numpy(), base_origin=chain.base_pose[:3, 3].copy(),
+        base_twist=base_jac @ qd_h.numpy(), base_origin=chain.base_pose[:3, 3].copy(), collision_pairs=tuple(collision_pairs),
     )
