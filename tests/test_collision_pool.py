@@ -113,14 +113,16 @@ def test_a_pooled_pair_within_its_margin_fails_the_dense_check_and_joins_the_nlp
     expected = [n for n, c in zip(fam.pool.names, exact.min(0)) if c < -off.refine_trigger * COLLISION_TOL_M]
     expected_margins = fam.pool.margins_m[[fam.pool.names.index(n) for n in expected]]
     assert POOLED in expected and len(expected) < 10
+    depth = {n: c + m for n, c, m in zip(fam.pool.names, exact.min(0), fam.pool.margins_m)}  # PyBullet's distance [m]
     joined = fam.discover(swing, off.refine_trigger)
     assert [j.split(" ")[0] for j in joined] == expected
+    assert depth[POOLED] < 0.0 and fam.crossed  # the folded wrist is inside the chest: the exchange re-solves from the start
     assert fam.pairs.names[n_listed:] == expected and not set(expected) & set(fam.pool.names)
     assert np.array_equal(fam.margins_m[n_listed:], expected_margins) and len(fam.margins_m) == len(fam.pairs.names)
     assert len(fam.rows(x).values) == n_rows // n_listed * (n_listed + len(expected))
     (after,) = fam.margins(swing)
     assert after.where == POOLED and after.worst_margin == pytest.approx(margin.worst_margin)
-    assert fam.discover(swing, off.refine_trigger) == []
+    assert fam.discover(swing, off.refine_trigger) == [] and not fam.crossed
     # a fresh problem of the same swing (the main process after a start solved in a worker) takes the joined pairs
     fresh = build_problem(swing_model, key_q, soles, off)
     apply_state(fresh, problem_state(prob))
@@ -153,3 +155,28 @@ def test_collision_scope_all_needs_the_box_geometry():
     with pytest.raises(ConfigError, match=r"offline\.collision_scope.*'listed' with offline\.collision_geometry=capsules"):
         compose(["offline.collision_geometry=capsules"])
     assert conf("offline.collision_geometry=capsules", "offline.collision_scope=listed").offline.collision_scope == "listed"
+
+
+def test_an_exchange_round_through_a_joining_pair_re_solves_from_the_start_swing(swing_model, keys, monkeypatch):
+    """A converged point whose dense swing has the left wrist inside the chest (a pooled pair, PyBullet distance < 0):
+    the pair joins and the re-solve starts from the start swing, not from that point (the real IPOPT backend, one
+    iteration; the solve's starting point recorded on its way in)."""
+    from swingopt.stages.offline.backends import get_backend
+    from swingopt.stages.offline.backends.common import SolveResult
+    from swingopt.stages.offline.exchange import Solution, exchange_round
+
+    key_q, soles = keys
+    off = conf("offline=paper", "offline.grid_rate_hz=5.0", "offline.max_iterations=1", "offline.progress=false").offline
+    prob = build_problem(swing_model, key_q, soles, off)
+    start = prob.start(1.6, LOG)
+    point = start + 1e-3  # "the converged point" (its dense swing is the crafted one below)
+    folded = _swing(key_q, 17, swing_model.kinematics.index("LARM_JOINT4"))
+    monkeypatch.setattr(prob, "dense_swing", lambda x, rate_hz: folded)
+    backend, seen = get_backend("casadi_ipopt"), []
+    real = backend.solve
+    monkeypatch.setattr(backend, "solve", lambda problem, x0, *a, **k: seen.append(np.array(x0)) or real(problem, x0, *a, **k))
+    solution = Solution(point.copy(), start.copy(), [SolveResult("casadi_ipopt", point, True, "converged", 10, 1.0)])
+    assert exchange_round(prob, off, LOG, backend, solution, 1)
+    fam = next(f for f in prob.families if isinstance(f, Collision))
+    assert POOLED in fam.pairs.names and fam.crossed
+    assert len(seen) == 1 and np.array_equal(seen[0], start)

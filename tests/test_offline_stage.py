@@ -163,7 +163,7 @@ def test_failed_solve_with_passing_margins_is_written_with_its_status(small_run,
     margins = verify_swing(prob, x, off, LOG)
     assert all(m.ok for m in margins if m.hard)
     line = "refinement 3: snopt ended with status 'SNOPT info 32 (major iteration limit)' (no success); continuing from its point"
-    solution = Solution(x, [SolveResult("casadi_ipopt", x, True, "IPOPT (casadi) Solve_Succeeded", 62, 1.0),
+    solution = Solution(x, x, [SolveResult("casadi_ipopt", x, True, "IPOPT (casadi) Solve_Succeeded", 62, 1.0),
                             SolveResult("snopt", x, False, "SNOPT info 32 (major iteration limit)", 300, 1.0)], [line])
     with caplog.at_level(logging.WARNING, logger="test"):
         accept(solution, margins, off.verify_rate_hz, LOG)

@@ -19,4 +19,3 @@ extra_collision_pairs:        # this swing's racket passes the held left forearm
 # (measured 2026-12-21: 12.29 m/s at t_h 1.451 s; five rounds left RACKET-LARM_LINK7 4.3 mm inside the margin).
 collision_screen_m: null
 zmp_screen_m: null
-refinements: 8

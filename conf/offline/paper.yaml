@@ -36,7 +36,7 @@ solver: casadi_ipopt      # chosen by measurement: docs/solver_choice.md
 refine_solver: casadi_ipopt  # the exchange re-solves, warm-started from the previous primal-dual point (SNOPT's QPs stalled for minutes in some rounds): docs/solver_choice.md
 max_iterations: 300
 optimality_tolerance: null   # of the main solve (null: tolerance)
-refinements: 5             # with the 18 pairs 3 exchange rounds left LARM_LINK3-CHEST_LINK1 2.5 mm short of the tolerance
+refinements: 8             # paper_cwc over every pair: 7 rounds (the arms crossed, a restart from the start swing; 5 left the ZMP 7.8 mm out)
 refine_optimality_tolerance: 1.0e-4  # re-solves near the optimum: feasibility stays 1e-6
 refine_trigger: 0.5        # refine where a dense-grid violation exceeds half its tolerance
 tolerance: 1.0e-6          # IPOPT tol / constr_viol_tol; SNOPT major feasibility / optimality tolerance

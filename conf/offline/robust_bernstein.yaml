@@ -4,7 +4,7 @@
 # Measured 2026-12-22 (2 cores, beside two other solves, 793 s): 16.19 m/s at t_h 1.439 s planned, verified at 1 kHz;
 # PyBullet nominal 16.20 m/s (+0.1 %), with the ball a success; robustness 7 of 11 (mass x0.9 / x1.1 and delay 5 ms:
 # velocity_limit on RARM_JOINT1 / LARM_JOINT1; delay 10 ms falls standing, as every plan does). 5 exchange rounds
-# left it 1.1 mm outside the ZMP tolerance; 8 converge.
+# left it 1.1 mm outside the ZMP tolerance; 8 (paper.yaml's) converge.
 # Run: swingopt 'stages=[offline,validate]' offline=robust_bernstein validate.robustness.enabled=true
 defaults:
   - robust
@@ -12,4 +12,3 @@ defaults:
 
 preset: robust_bernstein
 hull: bernstein
-refinements: 8

@@ -9,7 +9,8 @@
    tolerance, the rows left out but violated, and the constraints a family checks outside the NLP
    (collision pairs beyond the listed ones); they join that family's grid / rows and
    ``offline.refine_solver`` re-solves from the current point (warm-started from the previous
-   primal-dual point where the backend supports it).
+   primal-dual point where the backend supports it; from the point alone where constraints joined,
+   and from the start swing where the point goes through one of them: :attr:`Family.crossed`).
 
 Failed solves (decision, docs/offline.md "Failed solves"): a backend that raises is a
 :class:`~swingopt.pipeline.errors.SolverError` naming it (exit 2, no artefact). A solve that
@@ -42,11 +43,14 @@ class Solution:
 
     Attributes:
         x: (n_x,) the final point.
+        start: (n_x,) the warm start of the first solve (an exchange round that finds the swing through a constraint
+            it adds re-solves from here).
         results: every solve in order (bands, then exchange rounds).
         warnings: one line per solve that did not report success.
     """
 
     x: np.ndarray
+    start: np.ndarray
     results: list[SolveResult] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
 
@@ -131,7 +135,14 @@ def exchange_round(problem: SwingProblem, off, log: logging.Logger, backend: Bac
     # holds the hit pose (Eq. 10) to 1e-6 absolute; optimality stays at refine_optimality_tolerance
     options = SolveOptions(off.max_iterations, 0.1 * off.tolerance, off.refine_optimality_tolerance, PROGRESS_EVERY)
     # constraints that joined violated make the previous multipliers (and IPOPT's small warm-start mu) a poor start:
-    # that re-solve starts from the point alone
+    # that re-solve starts from the point alone; where the point goes through one of them (links overlapping), it
+    # starts from the start swing (measured: paper_cwc's main solve crossed the left forearm with the racket arm, 8.7 cm
+    # deep; from that point two rounds hit their 300 iterations and the stage ended 6.2 cm inside RACKET-BODY)
+    crossed = [name for name in joined if by_name[name].crossed]
+    if crossed:
+        log.info("offline: refinement %d: the swing goes through %s constraints that just joined: re-solving from the start swing",
+                 r, ", ".join(crossed))
+        solution.x = solution.start
     solution.x = run_backend(backend, problem, options, solution, log, f"refinement {r}", warm=not joined, bar=off.progress)
     res = solution.last
     log.info("offline: refinement %d: %s, %d iterations, %d evaluations, %.1f s (%s)", r, res.status, res.iterations, res.n_jac,
@@ -143,7 +154,8 @@ def solve_with_exchange(problem: SwingProblem, off, log: logging.Logger, main: B
                         x0: np.ndarray | None = None) -> Solution:
     """Warm start (``x0``, or the minimum-jerk spline; then each family's start), the band schedule with ``main``, then
     at most ``offline.refinements`` exchange rounds with ``refine``."""
-    solution = Solution(problem.start(off.hit_time_init_s, log, x0))
+    start = problem.start(off.hit_time_init_s, log, x0)
+    solution = Solution(start, start.copy())
     solve_bands(problem, off, log, main, solution)
     for r in range(1, off.refinements + 1):
         if not exchange_round(problem, off, log, refine, solution, r):

@@ -224,7 +224,9 @@ class Collision(Family, name="collision", unit="m", quantity="pair distance (box
         if self.pool is None or not self.pool.pairs:
             return []
         worst = self.pool.clearance(swing).min(0)
-        return self._join(worst < -trigger * self.tolerance, worst, "exchange")
+        found = worst < -trigger * self.tolerance
+        self.crossed = bool(np.any((worst + self.pool.margins_m)[found] < 0.0))  # a joining pair's links overlap
+        return self._join(found, worst, "exchange")
 
     def joined(self) -> list[tuple[str, str]]:
         """(pair label, source) of the pairs the pool added (the state a fresh problem needs: :meth:`rejoin`)."""
