@@ -316,3 +316,16 @@ def test_the_pairs_the_offline_nlp_joined_are_the_balance_rows_pairs_too(ctx):
     before, pool = names(ctx.plan)
     after, _ = names(replace(ctx.plan, collision_pairs=joined_pairs(record)))
     assert pool is None and "LARM_LINK7-RACKET" not in before and after - before == {"LARM_LINK7-RACKET", "LLEG_LINK2-RLEG_LINK2"}
+
+
+def test_a_plan_without_per_sample_families_is_modified_on_the_limit_rows_alone(ctx):
+    """offline.zmp=false, collision=false, no contact wrench cone (as the pattern tests' small problem): no per-sample row; the method
+    prepares and updates on the joint-limit rows (regression: the reduced matrix of zero rows)."""
+    bare = replace(ctx, plan=replace(ctx.plan), conf=conf("offline.zmp=false", "offline.collision=false", "offline.contact_wrench_mu=null"))
+    # (a plan object of its own: the linearised rows are shared per plan object, shared_model)
+    mod = _fresh(bare)
+    assert len(mod.model.rows.samples.values) == 0
+    mod.prepare([0.3, 0.9])
+    res = mod.update(0.9, Target(ctx.plan.hit_position + np.array([0.0, 0.0, -0.02]), ctx.plan.hit_normal))
+    assert res.status == "applied" and res.qp_status == "optimal"
+    assert np.linalg.norm(res.planned.position - (ctx.plan.hit_position + np.array([0.0, 0.0, -0.02]))) < 1e-3

@@ -315,9 +315,9 @@ class CandidateRows:
         for held, matrix in self._reduced:
             if held is samples:
                 return matrix
-        n_cols, n_free = len(self.rows.columns), self.kernel.shape[0]
+        n_cols, (n_free, f) = len(self.rows.columns), self.kernel.shape
         jac = samples.jacobian[self.first:].reshape(self._n_samples, n_cols, n_free) @ self.kernel
-        matrix = np.ascontiguousarray(jac.reshape(self._n_samples, -1))
+        matrix = np.ascontiguousarray(jac.reshape(self._n_samples, n_cols * f))  # (0 rows: no per-sample family)
         self._reduced = [*self._reduced[-1:], (samples, matrix)]
         return matrix
 
