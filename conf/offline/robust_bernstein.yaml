@@ -5,6 +5,9 @@
 # PyBullet nominal 16.20 m/s (+0.1 %), with the ball a success; robustness 7 of 11 (mass x0.9 / x1.1 and delay 5 ms:
 # velocity_limit on RARM_JOINT1 / LARM_JOINT1; delay 10 ms falls standing, as every plan does). 5 exchange rounds
 # left it 1.1 mm outside the ZMP tolerance; 8 (paper.yaml's) converge.
+# 2026-12-24, another host: 8 rounds end outside the 1 kHz check, with the exchange of before (ZMP 2.5 cm out) and with
+# the restart after crossed pairs (the left hand through the right thigh, 16 cm): the pool's pairs join too late for a
+# swing that explores this far (docs/offline.md, "Every pair PyBullet collides").
 # Run: swingopt 'stages=[offline,validate]' offline=robust_bernstein validate.robustness.enabled=true
 defaults:
   - robust
