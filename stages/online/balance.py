@@ -216,11 +216,13 @@ class UpdateBasis:
 
 @dataclass(frozen=True)
 class StepOutcome:
-    """The QP part of one update: its last solution, y (None: no step), whether y meets the task exactly."""
+    """The QP part of one update: its last solution, y (None: no step), whether y meets the task exactly, and the
+    change of every candidate row under y (the check's, reused when the step is applied)."""
 
     solution: QPSolution
     y: np.ndarray | None
     exact: bool
+    change: np.ndarray | None = None
 
 
 class BalanceModifier:
@@ -371,18 +373,20 @@ class BalanceModifier:
         if out.y is None:
             status = out.solution.status
             return UpdateResult(f"qp_{status}", "ok", 1, status, zeros, ik_time, time.perf_counter() - t1, 0.0, self.planned())
-        delta_theta_h, jump = self._apply(ub, out.y)
+        delta_theta_h, jump = self._apply(ub, out.y, out.change)
         return UpdateResult(APPLIED, "ok", 1, out.solution.status if out.exact else "partial", delta_theta_h, ik_time,
                             time.perf_counter() - t1, jump, self.planned())
 
-    def _apply(self, ub: UpdateBasis, y: np.ndarray) -> tuple[np.ndarray, float]:
-        """Add Delta P = N K y to the plan; returns the racket arm's Delta theta(t_h) and |Delta theta''(t_c)|."""
+    def _apply(self, ub: UpdateBasis, y: np.ndarray, change: np.ndarray | None) -> tuple[np.ndarray, float]:
+        """Add Delta P = N K y to the plan (``change``: the candidate rows' change under y); returns the racket arm's
+        Delta theta(t_h) and |Delta theta''(t_c)|."""
         ys = y.reshape(len(self._columns), -1)
         delta_p = ub.to_ctrl @ ys.T  # (n_ctrl, n_cols)
         self._ctrl[:, self._columns] += delta_p
         self._d += (ub.kernel @ ys.T).T.reshape(-1)
         if self._sample_values is not None and self._sample_values[0] is self._samples:
-            self._sample_values[1][ub.rows.first:] += ub.rows.reduced(self._samples) @ y
+            step = ub.rows.change(y, self._samples) if change is None else change
+            self._sample_values[1][ub.rows.first:] += step[:ub.rows.n_samples]
         arm = [self._columns.index(int(c)) for c in self.plan.arm_columns]
         h = self._basis.interval(self.plan.hit_time, "hit_time")
         c = self._basis.interval(ub.current_time, "current_time")
@@ -405,19 +409,19 @@ class BalanceModifier:
         sol = QPSolution("infeasible", "not run: the last update met its task only in part", None, 0, 0.0)
         if not self._soft_first:
             tried = active.copy()  # the exact rounds add the rows their iterates violate: the soft QP starts with them
-            sol, y = self._rounds(ub, need, tried, exact)
+            sol, y, change = self._rounds(ub, need, tried, exact)
             if sol.status != "infeasible":
                 self._soft_first = False
-                return StepOutcome(sol, y, True)
+                return StepOutcome(sol, y, True, change)
             if self._last_qp is not None:
                 self._infeasible = (self._last_qp[0], ub, self._last_qp[1])
             active = tried
         w = TASK_PENALTY * self._task_scale[:, None] ** 2
         soft = QPData(ub.hessian + eq.T @ (w * eq), exact.linear - eq.T @ (w[:, 0] * eq_rhs), eq[:0], eq_rhs[:0], exact.ineq_matrix,
                       exact.ineq_rhs, TRUST_REGION)
-        sol_soft, y_soft = self._rounds(ub, need, active, soft)
+        sol_soft, y_soft, change_soft = self._rounds(ub, need, active, soft)
         self._soft_first = y_soft is not None and SOFT_AFTER_PARTIAL
-        return StepOutcome(sol_soft, y_soft, False) if y_soft is not None else StepOutcome(sol, None, False)
+        return StepOutcome(sol_soft, y_soft, False, change_soft) if y_soft is not None else StepOutcome(sol, None, False)
 
     def _first_rows(self, ub: UpdateBasis, value: np.ndarray, need: np.ndarray, qp: QPData) -> np.ndarray:
         """The rows the first QP holds: those below their :data:`SCREEN` threshold, or (:data:`WORKING_SET`) those
@@ -430,8 +434,10 @@ class BalanceModifier:
         change = ub.rows.change(y, self._samples)
         return _most_violated(need - change, ub.screen, change < need - CHECK_TOLERANCE) | self._last_active[ub.rows.ids]
 
-    def _rounds(self, ub: UpdateBasis, need: np.ndarray, active: np.ndarray, base: QPData) -> tuple[QPSolution, np.ndarray | None]:
-        """Solve ``base`` with the active rows, add the rows the solution violates, again (at most :data:`MAX_ROUNDS`)."""
+    def _rounds(self, ub: UpdateBasis, need: np.ndarray, active: np.ndarray,
+                base: QPData) -> tuple[QPSolution, np.ndarray | None, np.ndarray | None]:
+        """Solve ``base`` with the active rows, add the rows the solution violates, again (at most :data:`MAX_ROUNDS`);
+        returns the last solution, its y and the candidate rows' change under y (None, None when there is no step)."""
         sol = QPSolution("solver_error", "not run", None, 0, 0.0)
         hint = self._last_active[ub.rows.ids]  # the rows likely to bind: a warm start for an active-set backend
         box: np.ndarray | None = None  # the trust-region bounds that bound the last round's optimum
@@ -446,19 +452,19 @@ class BalanceModifier:
             sol = self.qp.solve(qp)
             self._last_qp = (qp, rows)
             if sol.status != "optimal" or sol.y is None:
-                return sol, None
+                return sol, None, None
             change = ub.rows.change(sol.y, self._samples)
             violated = (change < need - CHECK_TOLERANCE) & ~active
             if not violated.any():
                 self._remember(sol, ub, rows, len(qp.eq_rhs))
-                return sol, sol.y
+                return sol, sol.y, change
             active |= _most_violated(need - change, ub.screen, violated)
             hint = np.zeros_like(hint)
             hint[rows[self._binding(sol, len(rows), len(qp.eq_rhs))]] = True
             if sol.dual is not None:
                 upper, lower = np.split(sol.dual[len(qp.eq_rhs) + len(qp.ineq_rhs):], 2)
                 box = np.sign(upper - lower).astype(int) * (np.maximum(upper, lower) > 1e-12)
-        return QPSolution("rows_violated", sol.solver_status, None, sol.iterations, sol.solve_time_s), None
+        return QPSolution("rows_violated", sol.solver_status, None, sol.iterations, sol.solve_time_s), None, None
 
     def _remember(self, sol: QPSolution, ub: UpdateBasis, rows: np.ndarray, n_eq: int) -> None:
         """Keep the ids of the rows active at this optimum (positive multipliers) for the next update's first QP."""

@@ -307,6 +307,11 @@ class CandidateRows:
         self._n_samples = len(rows.samples.values) - self.first
         self._reduced: list[tuple[SampleRows, np.ndarray]] = []  # the last two linearisations' J K
 
+    @property
+    def n_samples(self) -> int:
+        """R'_s: the per-sample rows after t_c (the first entries of every candidate vector)."""
+        return self._n_samples
+
     def reduced(self, samples: SampleRows) -> np.ndarray:
         """(R'_s, n_cols f) the per-sample rows after t_c in the reduced coordinates: J K (per DoF), so that a step y
         changes them by ``reduced(samples) @ y``. Computed once per linearisation ``samples`` and kept for the last two
