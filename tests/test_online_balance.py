@@ -218,6 +218,36 @@ def test_daqp_warm_or_cold_gives_clarabels_step(ctx):
     assert binding > 0  # some rows bind, so the hint matters
 
 
+def test_daqp_on_the_penalty_qp_gives_clarabels_step(ctx):
+    """The QPs of an update whose task the rows forbid (the penalty QP, DAQP's slack form in whitened coordinates):
+    DAQP's step is the same to 1e-9 as DAQP's on the folded QP without the caller's Hessian blocks (its own Cholesky,
+    no slacks); against Clarabel (which folds the penalty into H and c) its cost is no higher (measured 6e-9 to 4e-7
+    lower: the penalty's 1e3 / tolerance^2 leaves Clarabel's interior point up to 3.6e-4 from the vertex along flat
+    directions, held to 1e-3); and the penalty rows' dual entries are w (e - E y)."""
+    mod, plan = _fresh(ctx), ctx.plan
+    mod.qp = _Recorder(DaqpQP())
+    res = mod.update(1.1, Target(plan.hit_position + np.array([0.0, 0.0, -0.05]), plan.hit_normal))
+    assert res.qp_status == "partial"
+    penalised = [(qp, out) for qp, out in mod.qp.seen if qp.penalty is not None]
+    assert penalised
+    for qp, out in penalised:
+        peer = ClarabelQP().solve(qp)
+        folded = DaqpQP().solve(qp.folded())
+        assert out.status == peer.status == folded.status == "optimal"
+        assert out.y is not None and peer.y is not None and folded.y is not None
+        assert out.dual is not None and peer.dual is not None
+        scale = max(1.0, np.abs(peer.y).max())
+        assert np.abs(out.y - folded.y).max() < 1e-9 * scale
+        f = qp.folded()
+        cost = [0.5 * y @ f.hessian @ y + f.linear @ y for y in (out.y, peer.y)]
+        assert np.abs(out.y - peer.y).max() < 1e-3 * scale
+        assert cost[0] <= cost[1] + 1e-9 * abs(cost[1])
+        residual = qp.eq_rhs - qp.eq_matrix @ out.y
+        assert np.abs(residual).max() > 1e-6  # the task is not met: the penalty is what the step trades against
+        assert np.allclose(out.dual[:len(qp.eq_rhs)], qp.penalty * residual, rtol=1e-12, atol=0.0)
+        assert (qp.ineq_matrix @ out.y >= qp.ineq_rhs - 1e-9).all() and (np.abs(out.y) <= qp.radius + 1e-9).all()
+
+
 def test_the_speed_gradient_matches_central_differences(ctx):
     """d v_n / d theta(t_h) of the task rows (closed form) against central differences of the chain's normal speed."""
     mod, plan = _fresh(ctx), ctx.plan

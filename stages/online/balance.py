@@ -53,14 +53,14 @@ from __future__ import annotations
 import time
 import weakref
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import torch
 
 from swingopt.robots.description import builtin_robots, load_description, resolve_robot_dir
 from swingopt.stages.online.arm_qp import LocalBasis
-from swingopt.stages.online.balance_qp import BACKENDS, QPData, QPSolution
+from swingopt.stages.online.balance_qp import BACKENDS, QPData, QPSolution, inverse_root
 from swingopt.stages.online.balance_rows import CandidateRows, LinearisedRows, SampleRows
 from swingopt.stages.online.balance_task import HitTask, TaskRows
 from swingopt.stages.online.modifier import APPLIED, UNCHANGED, ModifierContext, Target, UpdateResult
@@ -196,6 +196,7 @@ class UpdateBasis:
         hessian: (n_cols f, n_cols f) the objective, block-diagonal: weight_j (N K)^T S (N K) + regularisation, S the
             control points active from t_c on.
         hessian_inverse: its inverse (block by block).
+        root_blocks: (n_cols, f, f) R_j^-1 of each DoF's block R_j^T R_j of the Hessian (:attr:`QPData.root_blocks`).
         hit: (2, f) the rows of Delta theta(t_h), Delta theta'(t_h) of one DoF.
         pull: (n_cols f, n_cols n_free) the objective's linear term per unit of vec(Z - Z_0): weight_j (N K)^T S N.
         rows: the candidate rows.
@@ -207,6 +208,7 @@ class UpdateBasis:
     to_ctrl: np.ndarray
     hessian: np.ndarray
     hessian_inverse: np.ndarray
+    root_blocks: np.ndarray
     hit: np.ndarray
     pull: np.ndarray
     rows: CandidateRows
@@ -316,8 +318,10 @@ class BalanceModifier:
         rows = CandidateRows(lr, tc, kernel)
         screen = np.array([SCREEN.get(str(f), 0.0) for f in rows.family])
         headroom = np.array([HEADROOM.get(str(f), 0.0) for f in rows.family])
+        root_inv = inverse_root(block)
         return UpdateBasis(tc, kernel, to_ctrl, np.kron(np.diag(self._weights), block), np.kron(np.diag(1.0 / self._weights),
-                           np.linalg.inv(block)), hit, pull, rows, screen, headroom)
+                           np.linalg.inv(block)), root_inv[None] / np.sqrt(self._weights)[:, None, None], hit, pull, rows, screen,
+                           headroom)
 
     def prepare(self, update_times: Sequence[float]) -> None:
         """The update bases of every update time before t_h, and one solve on a copy (first calls are slow)."""
@@ -404,7 +408,7 @@ class BalanceModifier:
         need = np.minimum(value, ub.headroom) - value  # each row: a y >= need
         eq, eq_rhs, speed_row, speed_rhs = self._task_rows(ub, task)
         exact = QPData(ub.hessian, ub.pull @ self._d if CUMULATIVE else np.zeros(len(ub.hessian)), eq, eq_rhs, speed_row, speed_rhs,
-                       TRUST_REGION)
+                       TRUST_REGION, root_blocks=ub.root_blocks)
         active = self._first_rows(ub, value, need, exact)
         sol = QPSolution("infeasible", "not run: the last update met its task only in part", None, 0, 0.0)
         if not self._soft_first:
@@ -416,9 +420,7 @@ class BalanceModifier:
             if self._last_qp is not None:
                 self._infeasible = (self._last_qp[0], ub, self._last_qp[1])
             active = tried
-        w = TASK_PENALTY * self._task_scale[:, None] ** 2
-        soft = QPData(ub.hessian + eq.T @ (w * eq), exact.linear - eq.T @ (w[:, 0] * eq_rhs), eq[:0], eq_rhs[:0], exact.ineq_matrix,
-                      exact.ineq_rhs, TRUST_REGION)
+        soft = replace(exact, penalty=TASK_PENALTY * self._task_scale ** 2)
         sol_soft, y_soft, change_soft = self._rounds(ub, need, active, soft)
         self._soft_first = y_soft is not None and SOFT_AFTER_PARTIAL
         return StepOutcome(sol_soft, y_soft, False, change_soft) if y_soft is not None else StepOutcome(sol, None, False)
@@ -447,8 +449,8 @@ class BalanceModifier:
             a = ub.rows.matrix(sel, self._samples)
             movable = np.flatnonzero(np.abs(a).max(1) > MOVABLE) if a.shape[0] else np.zeros(0, int)
             rows = sel[movable]
-            qp = QPData(base.hessian, base.linear, base.eq_matrix, base.eq_rhs, np.vstack([a[movable], base.ineq_matrix]),
-                        np.r_[need[rows], base.ineq_rhs], base.radius, np.r_[hint[rows], np.zeros(len(base.ineq_rhs), bool)], box)
+            qp = replace(base, ineq_matrix=np.vstack([a[movable], base.ineq_matrix]), ineq_rhs=np.r_[need[rows], base.ineq_rhs],
+                         ineq_hint=np.r_[hint[rows], np.zeros(len(base.ineq_rhs), bool)], box_hint=box)
             sol = self.qp.solve(qp)
             self._last_qp = (qp, rows)
             if sol.status != "optimal" or sol.y is None:

@@ -21,11 +21,12 @@ Backends (``benchmarks/online_balance.py`` measures them on the same QPs):
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import clarabel
 import cvxpy as cp
 import numpy as np
+import scipy.linalg
 import scipy.sparse as sparse
 
 QP_STATUSES = ("optimal", "infeasible", "inaccurate", "max_iterations", "solver_error")
@@ -54,6 +55,11 @@ class QPData:
         ineq_hint: (n_in,) bool, the rows of G likely to bind (e.g. those that bound the last update's optimum): a
             warm start for :class:`DaqpQP` (the other backends ignore it; it never changes the optimum).
         box_hint: (n,) int, +1 / -1 where y_i likely ends at +radius / -radius (the same kind of warm start).
+        penalty: (n_eq,) w, or None: E y = e is then not a constraint but the cost 1/2 sum_i w_i (E y - e)_i^2 (the
+            closest step when the task cannot be met); its entries of :attr:`QPSolution.dual` are w (e - E y).
+        root_blocks: (b, f, f) R_j^-1 of a block-diagonal H = blockdiag(R_j^T R_j) (n = b f), where the caller has
+            them (a Hessian fixed per update time): :class:`DaqpQP` solves in u = R y with them (its own Cholesky
+            otherwise); the other backends ignore them.
     """
 
     hessian: np.ndarray
@@ -65,11 +71,35 @@ class QPData:
     radius: float | None
     ineq_hint: np.ndarray | None = None
     box_hint: np.ndarray | None = None
+    penalty: np.ndarray | None = None
+    root_blocks: np.ndarray | None = None
 
     @property
     def n(self) -> int:
         """Variables."""
         return self.eq_matrix.shape[1]
+
+    def folded(self) -> QPData:
+        """The same QP with the :attr:`penalty` in H and c (H + E^T W E, c - E^T W e) and no E rows; itself without one."""
+        if self.penalty is None:
+            return self
+        w = self.penalty[:, None]
+        return replace(self, hessian=self.hessian + self.eq_matrix.T @ (w * self.eq_matrix),
+                       linear=self.linear - self.eq_matrix.T @ (self.penalty * self.eq_rhs), eq_matrix=self.eq_matrix[:0],
+                       eq_rhs=self.eq_rhs[:0], penalty=None, root_blocks=None)
+
+    def penalty_dual(self, y: np.ndarray | None) -> np.ndarray:
+        """(n_eq,) the :attr:`penalty` rows' entries of the dual at ``y``: w (e - E y) (none without a penalty)."""
+        if self.penalty is None:
+            return np.zeros(0)
+        return np.zeros(len(self.eq_rhs)) if y is None else self.penalty * (self.eq_rhs - self.eq_matrix @ y)
+
+
+def _unfold(qp: QPData, sol: QPSolution) -> QPSolution:
+    """``sol`` of ``qp.folded()`` with the penalty rows' entries put in front of its dual (:meth:`QPData.penalty_dual`)."""
+    if qp.penalty is None or sol.dual is None:
+        return sol
+    return replace(sol, dual=np.concatenate([qp.penalty_dual(sol.y), sol.dual]))
 
 
 @dataclass(frozen=True)
@@ -113,6 +143,9 @@ class ClarabelQP:
         """Nothing to compile (the solver is built per solve)."""
 
     def solve(self, qp: QPData) -> QPSolution:
+        return _unfold(qp, self._solve(qp.folded()))
+
+    def _solve(self, qp: QPData) -> QPSolution:
         n = qp.n
         box = [] if qp.radius is None else [identity_rows(n, 1.0), identity_rows(n, -1.0)]
         a = stack_rows([sparse.csr_matrix(qp.eq_matrix), sparse.csr_matrix(-qp.ineq_matrix), *box], n)
@@ -171,6 +204,9 @@ class CvxpyQP:
         problem.solve(solver=cp.CLARABEL, **_CVXPY_SETTINGS)
 
     def solve(self, qp: QPData) -> QPSolution:
+        return _unfold(qp, self._solve(qp.folded()))
+
+    def _solve(self, qp: QPData) -> QPSolution:
         rows, n_eq = len(qp.ineq_rhs), len(qp.eq_rhs)
         self.prepare(qp.n, n_eq, rows)
         problem, y, root, linear, e_mat, e_rhs, g_mat, g_rhs, radius = self._problems[(qp.n, n_eq, self._size(rows))]
@@ -209,6 +245,12 @@ class DaqpQP:
     """DAQP (a dual active-set solver for dense QPs, in C) called directly, the QP given densely: its cost grows with
     the rows that become active, not with the rows it is given, and its equalities hold to machine precision.
 
+    Solved in whitened coordinates u = R y (H = R^T R, block by block: :attr:`QPData.root_blocks`, or one Cholesky
+    here): the cost 1/2 |u|^2 + (R^-T c)^T u, every row (the trust region's too) A R^-1 u; a :attr:`QPData.penalty`
+    as slacks s = E y - e with the cost 1/2 w s^2. The Hessian DAQP is given is then diagonal: it skips its own
+    factorisation of H and of every row through it, which cost 0.4 ms of each warm-started call (median, n = 95; the
+    whole call 0.5 ms) on the balance method's QPs. The rows' values, and so the multipliers, are those of y.
+
     The multipliers in :attr:`QPSolution.dual` follow :class:`ClarabelQP`'s rows [E; G; I; -I], each >= 0 where its
     row binds (DAQP's own sign says which bound binds)."""
 
@@ -218,37 +260,82 @@ class DaqpQP:
         import daqp  # the C extension, only when this backend is picked
 
         self._daqp = daqp
+        self._box: tuple[np.ndarray, np.ndarray] | None = None  # (root_blocks, R^-1 as a dense matrix) of the last QP
 
     def prepare(self, n: int, n_eq: int, rows: int) -> None:
         """Nothing to compile (the rows differ from solve to solve)."""
 
+    def _root(self, qp: QPData) -> tuple[np.ndarray, np.ndarray]:
+        """(b, f, f) the blocks of R^-1 and (n, n) R^-1 itself (the trust region's rows in u)."""
+        if qp.root_blocks is None:
+            dense = inverse_root(qp.hessian)
+            return dense[None], dense
+        if self._box is None or self._box[0] is not qp.root_blocks:
+            self._box = (qp.root_blocks, _block_diagonal(qp.root_blocks))
+        return self._box
+
     def solve(self, qp: QPData) -> QPSolution:
         n, n_eq, n_in = qp.n, len(qp.eq_rhs), len(qp.ineq_rhs)
-        a = np.vstack([qp.eq_matrix, qp.ineq_matrix])
-        radius = np.inf if qp.radius is None else qp.radius
-        upper = np.concatenate([np.full(n, radius), qp.eq_rhs, np.full(n_in, np.inf)])
-        lower = np.concatenate([np.full(n, -radius), qp.eq_rhs, qp.ineq_rhs])
-        sense = np.zeros(n + n_eq + n_in, dtype=np.int32)
-        sense[n:n + n_eq] = 5  # equality
         t0 = time.perf_counter()
         try:
+            blocks, root_inv = self._root(qp)
+            b, f = blocks.shape[0], blocks.shape[2]
+
+            def whiten(m: np.ndarray) -> np.ndarray:  # M R^-1, block by block
+                return np.matmul(m.reshape(len(m), b, f).transpose(1, 0, 2), blocks).transpose(1, 0, 2).reshape(len(m), n)
+
+            n_s = n_eq if qp.penalty is not None else 0  # slack variables
+            eq = whiten(qp.eq_matrix)
+            a = np.zeros((n + n_eq + n_in, n + n_s))
+            a[:n, :n], a[n:n + n_eq, :n], a[n + n_eq:, :n] = root_inv, eq, whiten(qp.ineq_matrix)
+            if n_s:
+                a[n:n + n_eq, n:] = -np.eye(n_eq)
+            diagonal = np.r_[np.ones(n), qp.penalty if qp.penalty is not None else np.zeros(0)]
+            linear = np.r_[whiten(qp.linear[None])[0], np.zeros(n_s)]
+            radius = np.inf if qp.radius is None else qp.radius
+            upper = np.concatenate([np.full(n, radius), qp.eq_rhs, np.full(n_in, np.inf)])
+            lower = np.concatenate([np.full(n, -radius), qp.eq_rhs, qp.ineq_rhs])
+            sense = np.zeros(n + n_eq + n_in, dtype=np.int32)
+            sense[n:n + n_eq] = 5  # equality (E R^-1 u - s = e with a penalty)
             warm = sense.copy()
             if qp.ineq_hint is not None:
                 warm[n + n_eq:][qp.ineq_hint] = _ACTIVE_AT_LOWER  # G y >= g binds at its lower bound
             if qp.box_hint is not None:
                 warm[:n][qp.box_hint > 0] = _ACTIVE
                 warm[:n][qp.box_hint < 0] = _ACTIVE_AT_LOWER
-            x, _, flag, info = self._daqp.solve(qp.hessian, qp.linear, a, upper, lower, warm, **_DAQP_SETTINGS)
+            hessian = np.diag(diagonal)
+            u, _, flag, info = self._daqp.solve(hessian, linear, a, upper, lower, warm, **_DAQP_SETTINGS)
             if int(flag) == _OVERDETERMINED_START:  # a hint DAQP cannot start from (dependent rows): from scratch
-                x, _, flag, info = self._daqp.solve(qp.hessian, qp.linear, a, upper, lower, sense, **_DAQP_SETTINGS)
+                u, _, flag, info = self._daqp.solve(hessian, linear, a, upper, lower, sense, **_DAQP_SETTINGS)
         except Exception as exc:  # a solver failure is a status, never an exception
             return QPSolution("solver_error", f"daqp: {exc}", None, 0, time.perf_counter() - t0)
         status = _DAQP_STATUS.get(int(flag), "solver_error")
         lam = np.asarray(info["lam"], np.float64)
         box = lam[:n]
-        dual = np.concatenate([lam[n:n + n_eq], -lam[n + n_eq:], np.maximum(box, 0.0), np.maximum(-box, 0.0)])
-        y = np.asarray(x, np.float64) if status == "optimal" else None
+        y = _apply_blocks(blocks, np.asarray(u, np.float64)[:n]) if status == "optimal" else None
+        eq_dual = qp.penalty_dual(y) if n_s else lam[n:n + n_eq]
+        dual = np.concatenate([eq_dual, -lam[n + n_eq:], np.maximum(box, 0.0), np.maximum(-box, 0.0)])
         return QPSolution(status, f"DAQP exit flag {int(flag)}", y, int(info["iterations"]), time.perf_counter() - t0, dual)
+
+
+def _block_diagonal(blocks: np.ndarray) -> np.ndarray:
+    """(b f, b f) the block-diagonal matrix of ``blocks`` (b, f, f) (scipy's block_diag takes 0.8 ms for 19 blocks)."""
+    b, f = blocks.shape[0], blocks.shape[2]
+    out = np.zeros((b, f, b, f))
+    out[np.arange(b), :, np.arange(b), :] = blocks
+    return out.reshape(b * f, b * f)
+
+
+def _apply_blocks(blocks: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """(n,) R^-1 u of the block-diagonal R^-1 with ``blocks`` (b, f, f)."""
+    b, f = blocks.shape[0], blocks.shape[2]
+    return np.matmul(blocks, u.reshape(b, f, 1)).reshape(-1)
+
+
+def inverse_root(hessian: np.ndarray) -> np.ndarray:
+    """(n, n) R^-1, upper triangular, of the positive definite ``hessian`` = R^T R."""
+    lower = np.linalg.cholesky(hessian)  # H = L L^T: R = L^T
+    return scipy.linalg.solve_triangular(lower, np.eye(len(hessian)), lower=True).T
 
 
 BACKENDS = {"daqp": DaqpQP, "clarabel": ClarabelQP, "cvxpy": CvxpyQP}
