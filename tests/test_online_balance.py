@@ -122,6 +122,28 @@ def test_a_zero_target_change_leaves_the_plan_bit_identical(ctx):
     assert not mod.coordinates.any()
 
 
+def test_a_plan_below_the_speed_floor_is_brought_back_to_it(ctx, monkeypatch):
+    """With the floor put 10 % above the plan's own speed (the state the first-order speed row's error leaves after
+    large partial steps), one update raises the planned normal speed at t_h to the floor, to the row's second-order
+    error (the chain's own forward kinematics measure it), and still meets its target. The plan: the gentle swing
+    with the shoulder (RARM_JOINT0) raised 0.3 rad on control points 7 and 8, so that the racket moves forward at
+    t_h (0.15 m/s along the normal; the gentle swing's own is 0: no speed row). Without the floor the step gives
+    0.161 m/s, below the 0.165 asked."""
+    msg = gentle_spline(ctx.sm, np.array(ctx.plan.ctrl)[0], n_ctrl=14, hit_time_s=HIT)
+    ctrl = np.array(msg.control_points)
+    ctrl[7:9, ctx.sm.kinematics.index("RARM_JOINT0")] += 0.3
+    plan = load_plan(ctx.sm, replace(msg, control_points=ctrl.tolist()), 1.0)
+    mod = _fresh(replace(ctx, plan=plan))
+    speed0 = mod.model.speed0
+    assert speed0 > 0.1
+    monkeypatch.setattr(balance, "SPEED_FLOOR", 1.1)
+    goal = plan.hit_position + np.array([0.0, 0.0, -0.005])
+    res = mod.update(0.9, Target(goal, plan.hit_normal))
+    assert res.status == "applied" and res.qp_status == "optimal"
+    assert abs(res.planned.speed - 1.1 * speed0) < 5e-3 * speed0  # measured 1.8e-3 (the row is first order); 2.7e-2 without it
+    assert np.linalg.norm(res.planned.position - goal) < 1e-4
+
+
 def test_a_screened_out_row_that_the_step_violates_is_brought_back(ctx, monkeypatch):
     plan = ctx.plan
     goal = Target(plan.hit_position + np.array([0.0, 0.0, -0.1]), plan.hit_normal)

@@ -17,7 +17,8 @@ Each update at t_c, for the target (r, n):
 
 1. the task rows (:mod:`.balance_task`) at the current plan's theta(t_h): sweet spot at r and face normal along n,
    linearised (equalities: a Newton step per update, whose residual the next update corrects), and the normal speed
-   at t_h at least :data:`SPEED_FLOOR` of the unmodified plan's;
+   at t_h at least :data:`SPEED_FLOOR` of the unmodified plan's (linearised too: a plan that fell below it is brought
+   back);
 2. the constraint rows (:mod:`.balance_rows`): the per-sample families' rows (ZMP, collision, contact wrench, ...)
    linearised around the offline plan in :meth:`BalanceModifier.prepare`, their values at the current plan
    c + J (Z_k - Z_ref), and the joint limits on the Bernstein coefficients (linear); only the rows after t_c. Each row
@@ -499,7 +500,10 @@ class BalanceModifier:
 
     def _task_rows(self, ub: UpdateBasis, task: TaskRows) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """E y = e (the sweet spot and the normal) and the speed row g y >= g_0 in the reduced coordinates (none when
-        the unmodified plan's racket does not move forward at t_h)."""
+        the unmodified plan's racket does not move forward at t_h). g_0 = floor - speed, also where the plan is below
+        the floor: the row's first-order model errs on the large partial steps (measured on paper_cwc, +x 0.22 m/s:
+        14.03 -> 13.94 m/s over five partial updates with a row that only kept the speed from falling further), so
+        the step brings the speed back up."""
         n_cols, f = len(self._columns), ub.kernel.shape[1]
         eq = np.zeros((5, n_cols, f))
         speed = np.zeros((n_cols, f))
@@ -508,8 +512,7 @@ class BalanceModifier:
             speed[c] = task.speed_position[i] * ub.hit[0] + task.speed_velocity[i] * ub.hit[1]
         floor = SPEED_FLOOR * self.model.speed0
         keep = slice(0, 1 if self.model.speed0 > 0.0 else 0)
-        return (eq.reshape(5, -1), -task.residual, speed.reshape(1, -1)[keep],
-                np.array([min(task.speed, floor) - task.speed])[keep])
+        return eq.reshape(5, -1), -task.residual, speed.reshape(1, -1)[keep], np.array([floor - task.speed])[keep]
 
     def planned(self) -> HitState:
         """The current plan's racket at t_h."""
