@@ -174,9 +174,11 @@ def test_an_exchange_round_through_a_joining_pair_re_solves_from_the_start_swing
     monkeypatch.setattr(prob, "dense_swing", lambda x, rate_hz: folded)
     backend, seen = get_backend("casadi_ipopt"), []
     real = backend.solve
-    monkeypatch.setattr(backend, "solve", lambda problem, x0, *a, **k: seen.append(np.array(x0)) or real(problem, x0, *a, **k))
+    monkeypatch.setattr(backend, "solve", lambda problem, x0, *a, **k: seen.append((np.array(x0), problem.from_start)) or
+                        real(problem, x0, *a, **k))
     solution = Solution(point.copy(), start.copy(), [SolveResult("casadi_ipopt", point, True, "converged", 10, 1.0)])
     assert exchange_round(prob, off, LOG, backend, solution, 1)
     fam = next(f for f in prob.families if isinstance(f, Collision))
     assert POOLED in fam.pairs.names and fam.crossed
-    assert len(seen) == 1 and np.array_equal(seen[0], start)
+    assert len(seen) == 1 and np.array_equal(seen[0][0], start)
+    assert seen[0][1] and not prob.from_start  # the restart ran as a solve from the start (its collision rows unscreened)

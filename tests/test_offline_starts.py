@@ -103,6 +103,32 @@ def test_screened_rows_are_the_far_ones_at_the_start(swing_model, keys):
     assert SparseNLP(prob, x0, 10**9).n_screened == 1
 
 
+def test_a_solve_from_the_start_holds_every_collision_row_and_still_screens_the_zmp(swing_model, keys):
+    """:attr:`SwingProblem.from_start` (the band schedule, a restart): the collision rows are not screened there
+    (``screen_from_start`` False: the arms move by decimetres from the start swing), the ZMP edge rows still are;
+    outside it both screens apply again."""
+    from swingopt.stages.offline.exchange import from_start
+    from swingopt.stages.offline.families.zmp import Zmp
+
+    prob = problem(swing_model, keys, "offline.grid_rate_hz=5", "offline.collision_screen_m=0.1", "offline.zmp_screen_m=0.03")
+    x0 = prob.start(1.6, LOG)
+    coll, zmp = prob.family_of(Collision), prob.family_of(Zmp)
+    assert coll is not None and zmp is not None
+    n_coll, zmp_values = len(coll.values(x0)), zmp.values(x0)
+    n_zmp_near = int((zmp_values <= 0.03).sum())
+    assert 0 < n_zmp_near < len(zmp_values)
+
+    def kept(nlp: SparseNLP, name: str) -> int:
+        return sum(k[0] == name for k in nlp.row_keys)
+
+    with from_start(prob):
+        cold = SparseNLP(prob, x0, 10**9)
+    warm = SparseNLP(prob, x0, 10**9)
+    assert kept(cold, "collision") == n_coll and kept(cold, "zmp") == n_zmp_near
+    assert kept(warm, "collision") == int((coll.values(x0) <= 0.1).sum()) < n_coll and kept(warm, "zmp") == n_zmp_near
+    assert not prob.from_start
+
+
 def test_a_solved_swing_starts_where_it_ended(swing_model, keys):
     """x -> /offline/spline -> start is the identity when the key poses are the same."""
     prob = problem(swing_model, keys, *SMALL)

@@ -3,7 +3,8 @@
 1. Warm start (:meth:`SwingProblem.start`): the minimum-jerk spline through the key poses, then
    each family's start (the soles restored by Gauss-Newton, the torque rows screened).
 2. One solve per band of ``offline.band_schedule`` looser than ``offline.sole_band_m``, then at
-   the configured band (``offline.solver``).
+   the configured band (``offline.solver``); these and the restarts from the start swing run with
+   :attr:`SwingProblem.from_start` (the collision rows are not screened there: :class:`Collision`).
 3. Exchange (``offline.refinements`` rounds at most): the dense check (``offline.verify_rate_hz``)
    finds, per family, the times where its margin uses more than ``offline.refine_trigger`` of its
    tolerance, the rows left out but violated, and the constraints a family checks outside the NLP
@@ -20,7 +21,9 @@ goes on from its point; the stage then decides on the dense check (:func:`soluti
 
 from __future__ import annotations
 
+import contextlib
 import logging
+from collections.abc import Iterator
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -92,6 +95,16 @@ def run_backend(backend: Backend, problem: SwingProblem, options: SolveOptions, 
     return res.x
 
 
+@contextlib.contextmanager
+def from_start(problem: SwingProblem) -> Iterator[None]:
+    """The solve inside starts from the start swing (or from a point no solve converged to): :attr:`SwingProblem.from_start`."""
+    before, problem.from_start = problem.from_start, True
+    try:
+        yield
+    finally:
+        problem.from_start = before
+
+
 def solve_bands(problem: SwingProblem, off, log: logging.Logger, backend: Backend, solution: Solution) -> None:
     """The main solves: each band of ``offline.band_schedule`` looser than ``offline.sole_band_m``, then that band."""
     sole = problem.family_of(Sole)
@@ -103,7 +116,8 @@ def solve_bands(problem: SwingProblem, off, log: logging.Logger, backend: Backen
             log.info("offline: band %d/%d: soles within %.1e m / %.1e rad (%s)", k, len(bands), band, sole.sole_band_rad, backend.name)
         else:
             log.warning("offline: the sole constraint (Eq. 11) is OFF (offline.soles=false): the feet may move (%s)", backend.name)
-        solution.x = run_backend(backend, problem, options, solution, log, f"band {k}/{len(bands)}", bar=off.progress)
+        with from_start(problem):
+            solution.x = run_backend(backend, problem, options, solution, log, f"band {k}/{len(bands)}", bar=off.progress)
         res = solution.last
         log.info("offline: band %d/%d: %s, %d iterations, %d evaluations, %.1f s", k, len(bands), res.status, res.iterations, res.n_jac,
                  res.wall_time_s)
@@ -143,7 +157,8 @@ def exchange_round(problem: SwingProblem, off, log: logging.Logger, backend: Bac
         log.info("offline: refinement %d: the swing goes through %s constraints that just joined: re-solving from the start swing",
                  r, ", ".join(crossed))
         solution.x = solution.start
-    solution.x = run_backend(backend, problem, options, solution, log, f"refinement {r}", warm=not joined, bar=off.progress)
+    with from_start(problem) if crossed else contextlib.nullcontext():
+        solution.x = run_backend(backend, problem, options, solution, log, f"refinement {r}", warm=not joined, bar=off.progress)
     res = solution.last
     log.info("offline: refinement %d: %s, %d iterations, %d evaluations, %.1f s (%s)", r, res.status, res.iterations, res.n_jac,
              res.wall_time_s, res.solver)

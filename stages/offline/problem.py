@@ -103,6 +103,9 @@ class SwingProblem:
         self.nz = self.elim.n_free * self.K
         self.n_x = self.nz + 1
         self.families: list[Family] = []
+        self.from_start = False
+        """True while a solve from the start swing runs (the band schedule, a restart): no solve of this problem
+        converged near its point, so the families with ``screen_from_start`` False hold every row."""
         self.tree: RigidBodyTree | None = None  # full dynamics (:func:`build_problem`)
         n_grid = int(np.ceil(settings.duration_s * settings.grid_rate_hz)) + 1
         self.set_grid(torch.linspace(0.0, settings.duration_s, n_grid, dtype=DT))

@@ -104,9 +104,15 @@ class SparseNLP:
 
     def _screens(self, ineq) -> np.ndarray:
         """Per nonlinear row, the value above which the row is left out of this solve (its family's
-        :attr:`~swingopt.stages.offline.families.base.Family.screen`; inf: never)."""
+        :attr:`~swingopt.stages.offline.families.base.Family.screen`; inf: never, and in a solve from the start swing
+        for the families with ``screen_from_start`` False)."""
         by_name = {f.name: f for f in self.problem.families}
-        out = [np.full(len(f.values), np.inf if by_name[f.name].screen is None else by_name[f.name].screen) for f in ineq if not f.linear]
+        cold = getattr(self.problem, "from_start", False)
+
+        def screen(fam) -> float:
+            return np.inf if fam.screen is None or (cold and not fam.screen_from_start) else fam.screen
+
+        out = [np.full(len(f.values), screen(by_name[f.name])) for f in ineq if not f.linear]
         return np.concatenate(out) if out else np.zeros(0)
 
     # ------------------------------------------------------------------ evaluation

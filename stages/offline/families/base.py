@@ -129,6 +129,9 @@ class Family(ABC):
     screen: float | None = None
     """Rows whose value at a solve's start exceeds this [unit] are left out of that solve (None: never); the
     exchange loop finds them again on the dense grid if the solve then violates them."""
+    screen_from_start: ClassVar[bool] = True
+    """:attr:`screen` applies to the solves from the start swing too (:attr:`SwingProblem.from_start`). False where a
+    solve that far from its optimum moves the rows' values by more than the screen (the links by decimetres)."""
     crossed: bool = False
     """Set by :meth:`discover`: the swing it checked goes through a constraint it just added (two links overlapping),
     so a solve from that swing starts on the wrong side of it; the exchange then re-solves from the start swing."""

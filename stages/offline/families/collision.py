@@ -139,7 +139,15 @@ class Collision(Family, name="collision", unit="m", quantity="pair distance (box
         pairs: the distance function of the pairs in the NLP.
         margins_m: (n_pairs,) each pair's epsilon_c [m] (a joined pool pair may have less: module docstring).
         pool: the pairs waiting outside the NLP (``offline.collision_scope=all``), or None.
+
+    Its rows are screened (``offline.collision_screen_m``) in the exchange re-solves from a converged point only: a
+    solve from the start swing moves the arms by decimetres past rows screened out at its start (measured on
+    paper_cwc: screened from the start, the main solve put the left forearm 8.7 cm into the racket arm, and the
+    rounds after the restart from the start swing went through the screened pairs between their grid times, two of
+    them at their 300 iterations: 355 s in all; unscreened there, 166 s, no restart, 4 rounds).
     """
+
+    screen_from_start = False
 
     @classmethod
     def build(cls, ctx: BuildContext) -> Collision | None:
