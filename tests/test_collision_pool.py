@@ -181,4 +181,4 @@ def test_an_exchange_round_through_a_joining_pair_re_solves_from_the_start_swing
     fam = next(f for f in prob.families if isinstance(f, Collision))
     assert POOLED in fam.pairs.names and fam.crossed
     assert len(seen) == 1 and np.array_equal(seen[0][0], start)
-    assert seen[0][1] and not prob.from_start  # the restart ran as a solve from the start (its collision rows unscreened)
+    assert seen[0][1] and not prob.from_start  # the restart ran as a solve from the start (offline.collision_screen_start)

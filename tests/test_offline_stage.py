@@ -48,12 +48,10 @@ SMALL = (
     "offline.sample_rate_hz=100", "offline.render=false", "keypose.render=false",
     "offline.collision_scope=listed",  # the golden figures below are the listed pairs' problem (tests/test_collision_pool.py: the pool)
 )
-SPEED_AT_HIT_M_S = 10.359640052196562
-HIT_TIME_S = 1.267429597728807
-"""The small problem's optimum on the default solver path of 2026-12-24 (h): the collision rows unscreened in the solves
-from the start swing (SwingProblem.from_start), screened in the warm re-solves, the ZMP rows screened in every solve;
-3 exchange rounds. Before it (2026-12-21: the collision rows screened in every solve, 4 rounds here):
-10.366866950951588 m/s at 1.239000123927408 s. The path of 2026-12-21 (collision and ZMP rows screened, IPOPT
+SPEED_AT_HIT_M_S = 10.366866950951588
+HIT_TIME_S = 1.239000123927408
+"""The small problem's optimum (offline=paper: offline.collision_screen_start true) on the default solver path of
+2026-12-21 (collision and ZMP rows screened, IPOPT
 exchange re-solves, IPOPT's own OpenBLAS at one thread: pipeline/threads.py). History: the refactor into family
 objects (c598b84 .. 66030a5) kept the optimum bit for bit (10.36385391559522 m/s at 1.2475508676425737 s; 1.4e-5 from
 the install of 2026-12-15, moved by the install, not the code). IPOPT's BLAS pool at one thread instead of one per core

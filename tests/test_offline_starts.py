@@ -103,14 +103,16 @@ def test_screened_rows_are_the_far_ones_at_the_start(swing_model, keys):
     assert SparseNLP(prob, x0, 10**9).n_screened == 1
 
 
-def test_a_solve_from_the_start_holds_every_collision_row_and_still_screens_the_zmp(swing_model, keys):
-    """:attr:`SwingProblem.from_start` (the band schedule, a restart): the collision rows are not screened there
-    (``screen_from_start`` False: the arms move by decimetres from the start swing), the ZMP edge rows still are;
-    outside it both screens apply again."""
+@pytest.mark.parametrize("screen_start", [False, True])
+def test_a_solve_from_the_start_holds_every_collision_row_and_still_screens_the_zmp(swing_model, keys, screen_start):
+    """:attr:`SwingProblem.from_start` (the band schedule, a restart) with ``offline.collision_screen_start: false``
+    (paper_cwc): the collision rows are not screened there (the arms move by decimetres from the start swing), the
+    ZMP edge rows still are; outside it both screens apply again. With ``true`` (paper) the screen applies there too."""
     from swingopt.stages.offline.exchange import from_start
     from swingopt.stages.offline.families.zmp import Zmp
 
-    prob = problem(swing_model, keys, "offline.grid_rate_hz=5", "offline.collision_screen_m=0.1", "offline.zmp_screen_m=0.03")
+    prob = problem(swing_model, keys, "offline.grid_rate_hz=5", "offline.collision_screen_m=0.1", "offline.zmp_screen_m=0.03",
+                   f"offline.collision_screen_start={str(screen_start).lower()}")
     x0 = prob.start(1.6, LOG)
     coll, zmp = prob.family_of(Collision), prob.family_of(Zmp)
     assert coll is not None and zmp is not None
@@ -124,8 +126,9 @@ def test_a_solve_from_the_start_holds_every_collision_row_and_still_screens_the_
     with from_start(prob):
         cold = SparseNLP(prob, x0, 10**9)
     warm = SparseNLP(prob, x0, 10**9)
-    assert kept(cold, "collision") == n_coll and kept(cold, "zmp") == n_zmp_near
-    assert kept(warm, "collision") == int((coll.values(x0) <= 0.1).sum()) < n_coll and kept(warm, "zmp") == n_zmp_near
+    n_near = int((coll.values(x0) <= 0.1).sum())
+    assert kept(cold, "collision") == (n_near if screen_start else n_coll) and kept(cold, "zmp") == n_zmp_near
+    assert kept(warm, "collision") == n_near < n_coll and kept(warm, "zmp") == n_zmp_near
     assert not prob.from_start
 
 

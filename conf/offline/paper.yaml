@@ -25,6 +25,8 @@ collision_scope: all          # listed: only the pairs above (the paper) | all: 
                               # dense check finds it within epsilon_c (the 5 x 5 grid's cells met the left hand with the racket arm: docs/offline.md)
 collision_softness_m: 0.005   # smooth minimum over a link pair's box pairs (robots/box_distance.py); 0: the exact, kinked minimum
 collision_screen_m: 0.05      # rows farther than this beyond epsilon_c at a solve's start sit that solve out (the exchange finds them again); null: every row
+collision_screen_start: true  # the screen applies to the solves from the start swing too (false: every collision row there:
+                              # paper_cwc.yaml; here the start solve then ran into its 300 iterations: docs/offline.md)
 zmp_screen_m: 0.03            # the same for the ZMP's edge rows (screens: 1194 of 2891 rows out of paper_cwc's KKT; docs/solver_choice.md)
 # beyond the paper (conf/offline/extended.yaml switches them on)
 torque_limit_fraction: null

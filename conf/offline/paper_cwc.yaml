@@ -9,4 +9,5 @@ defaults:
 
 preset: paper_cwc
 contact_wrench_mu: 0.7   # below the validation floor's 0.8
+collision_screen_start: false  # screened at the start swing, the main solve crossed the arms (355 s, 7 rounds); 210 s, 4 rounds
 optimality_tolerance: 1e-4   # at 1e-6 IPOPT reached the optimum in ~130 iterations, then dithered to the 300-iteration limit (262 s)

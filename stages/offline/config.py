@@ -44,6 +44,8 @@ class OfflineConf:
     collision_screen_m: float | None = number(gt=0.0, le=1.0, nullable=True,
                                               doc="collision rows with more clearance than this beyond epsilon_c at a solve's start sit "
                                                   "that solve out; the exchange finds them again at 1 kHz [m] (null: every row)")
+    collision_screen_start: bool = flag("collision_screen_m applies to the solves from the start swing too (the band schedule, the "
+                                        "restarts); false: every collision row there")
     zmp_screen_m: float | None = number(gt=0.0, le=1.0, nullable=True,
                                         doc="ZMP edge rows farther than this beyond epsilon_b at a solve's start sit that solve out [m] "
                                             "(null: every row)")

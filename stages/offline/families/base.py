@@ -129,7 +129,7 @@ class Family(ABC):
     screen: float | None = None
     """Rows whose value at a solve's start exceeds this [unit] are left out of that solve (None: never); the
     exchange loop finds them again on the dense grid if the solve then violates them."""
-    screen_from_start: ClassVar[bool] = True
+    screen_from_start: bool = True
     """:attr:`screen` applies to the solves from the start swing too (:attr:`SwingProblem.from_start`). False where a
     solve that far from its optimum moves the rows' values by more than the screen (the links by decimetres)."""
     crossed: bool = False

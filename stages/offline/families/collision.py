@@ -140,14 +140,14 @@ class Collision(Family, name="collision", unit="m", quantity="pair distance (box
         margins_m: (n_pairs,) each pair's epsilon_c [m] (a joined pool pair may have less: module docstring).
         pool: the pairs waiting outside the NLP (``offline.collision_scope=all``), or None.
 
-    Its rows are screened (``offline.collision_screen_m``) in the exchange re-solves from a converged point only: a
-    solve from the start swing moves the arms by decimetres past rows screened out at its start (measured on
-    paper_cwc: screened from the start, the main solve put the left forearm 8.7 cm into the racket arm, and the
-    rounds after the restart from the start swing went through the screened pairs between their grid times, two of
-    them at their 300 iterations: 355 s in all; unscreened there, 166 s, no restart, 4 rounds).
+    With ``offline.collision_screen_start: false`` its rows are screened (``offline.collision_screen_m``) in the
+    exchange re-solves from a converged point only: a solve from the start swing moves the arms by decimetres past
+    rows screened out at its start (measured on paper_cwc: screened from the start, the main solve put the left
+    forearm 8.7 cm into the racket arm, and the rounds after the restart from the start swing went through the
+    screened pairs between their grid times, two of them at their 300 iterations: 355 s in all; unscreened there,
+    210 s, no restart, 4 rounds). On the paper preset the unscreened start solve ran into its 300 iterations
+    instead: there the screen stays (docs/offline.md, "Row screening").
     """
-
-    screen_from_start = False
 
     @classmethod
     def build(cls, ctx: BuildContext) -> Collision | None:
@@ -166,6 +166,7 @@ class Collision(Family, name="collision", unit="m", quantity="pair distance (box
         self.sources = ["listed"] * len(pairs.names)
         self.pool, self._off, self._model = pool, ctx.off, ctx.model
         self.screen = ctx.off.collision_screen_m
+        self.screen_from_start = bool(ctx.off.collision_screen_start)
         self._pair_dofs: list[np.ndarray] | None = None
 
     def clearance(self, distances: torch.Tensor) -> torch.Tensor:
