@@ -7,7 +7,9 @@
 # left it 1.1 mm outside the ZMP tolerance; 8 (paper.yaml's) converge.
 # 2026-12-24, another host: 8 rounds end outside the 1 kHz check, with the exchange of before (ZMP 2.5 cm out) and with
 # the restart after crossed pairs (the left hand through the right thigh, 16 cm): the pool's pairs join too late for a
-# swing that explores this far (docs/offline.md, "Every pair PyBullet collides").
+# swing that explores this far (docs/offline.md, "Every pair PyBullet collides"). With the start solve unscreened
+# (paper_cwc's collision_screen_start: false, inherited): restarts in rounds 3 and 4, 8 rounds, 16 min beside another
+# run, the check 1.7 mm outside the contact wrench tolerance (cone at 1.04 s): still exit 2 there.
 # Run: swingopt 'stages=[offline,validate]' offline=robust_bernstein validate.robustness.enabled=true
 defaults:
   - robust
