@@ -4,7 +4,8 @@
    each family's start (the soles restored by Gauss-Newton, the torque rows screened).
 2. One solve per band of ``offline.band_schedule`` looser than ``offline.sole_band_m``, then at
    the configured band (``offline.solver``); these and the restarts from the start swing run with
-   :attr:`SwingProblem.from_start` (the collision rows are not screened there: :class:`Collision`).
+   :attr:`SwingProblem.from_start` (with ``offline.collision_screen_start: false``, paper_cwc's, the collision
+   rows are not screened there: :class:`Collision`).
 3. Exchange (``offline.refinements`` rounds at most): the dense check (``offline.verify_rate_hz``)
    finds, per family, the times where its margin uses more than ``offline.refine_trigger`` of its
    tolerance, the rows left out but violated, and the constraints a family checks outside the NLP
