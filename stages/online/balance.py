@@ -378,11 +378,12 @@ class BalanceModifier:
         if out.y is None:
             status = out.solution.status
             return UpdateResult(f"qp_{status}", "ok", 1, status, zeros, ik_time, time.perf_counter() - t1, 0.0, self.planned())
+        assert out.change is not None  # _rounds returns a step with its rows' change
         delta_theta_h, jump = self._apply(ub, out.y, out.change)
         return UpdateResult(APPLIED, "ok", 1, out.solution.status if out.exact else "partial", delta_theta_h, ik_time,
                             time.perf_counter() - t1, jump, self.planned())
 
-    def _apply(self, ub: UpdateBasis, y: np.ndarray, change: np.ndarray | None) -> tuple[np.ndarray, float]:
+    def _apply(self, ub: UpdateBasis, y: np.ndarray, change: np.ndarray) -> tuple[np.ndarray, float]:
         """Add Delta P = N K y to the plan (``change``: the candidate rows' change under y); returns the racket arm's
         Delta theta(t_h) and |Delta theta''(t_c)|."""
         ys = y.reshape(len(self._columns), -1)
@@ -390,8 +391,7 @@ class BalanceModifier:
         self._ctrl[:, self._columns] += delta_p
         self._d += (ub.kernel @ ys.T).T.reshape(-1)
         if self._sample_values is not None and self._sample_values[0] is self._samples:
-            step = ub.rows.change(y, self._samples) if change is None else change
-            self._sample_values[1][ub.rows.first:] += step[:ub.rows.n_samples]
+            self._sample_values[1][ub.rows.first:] += change[:ub.rows.n_samples]
         arm = [self._columns.index(int(c)) for c in self.plan.arm_columns]
         h = self._basis.interval(self.plan.hit_time, "hit_time")
         c = self._basis.interval(ub.current_time, "current_time")
