@@ -195,3 +195,26 @@ def test_checkpoint_round_trip_and_what_its_key_depends_on(tmp_path):
     assert checkpoint.load(folder, (0, 0), key) is None
     checkpoint.remove(folder)
     assert not list(folder.glob("*.json"))
+
+
+# --------------------------------------------------------------------------- a cell's solve settings
+
+
+@pytest.mark.parametrize("own_screen", [False, True])
+def test_a_warm_cell_screens_its_collision_rows_at_its_start_and_a_cold_one_keeps_the_preset(own_screen):
+    """paper_cwc holds every collision row in its solves from the minimum-jerk start (offline.collision_screen_start
+    false); a cell started from its solved neighbour screens them there (patterns.warm_collision_screen), with
+    patterns.warm_solver for its main solve; a cold cell, and a warm one with the option off, keep the preset's
+    setting. No cell's solve shows a progress bar (they run in joblib workers)."""
+    from swingopt.stages.patterns.solve import cell_settings
+
+    c = conf("offline=paper_cwc", f"offline.collision_screen_start={str(own_screen).lower()}", "patterns.warm_solver=slsqp")
+    warm, cold = cell_settings(c.offline, c.patterns, warm=True), cell_settings(c.offline, c.patterns, warm=False)
+    assert warm.collision_screen_start and warm.solver == "slsqp" and not warm.progress
+    assert cold.collision_screen_start is own_screen and cold.solver == c.offline.solver == "casadi_ipopt" and not cold.progress
+    c.patterns.warm_collision_screen = False
+    off_option = cell_settings(c.offline, c.patterns, warm=True)
+    assert off_option.collision_screen_start is own_screen and off_option.solver == "slsqp"
+    # every other offline key is the preset's
+    assert {k: v for k, v in vars(warm).items() if k not in ("collision_screen_start", "solver", "progress")} == {
+        k: v for k, v in vars(c.offline).items() if k not in ("collision_screen_start", "solver", "progress")}

@@ -10,6 +10,8 @@ cell_from_method: paper     # whose sweep in cell_from gives the rates
 warm_start: true            # start each cell from its nearest solved neighbour's swing (false: cold, minimum-jerk start)
 warm_solver: casadi_ipopt   # backend of a warm-started main solve (measured 2026-12-21, a +5 cm neighbour of paper_cwc: IPOPT 137 s
                             # to 14.50 m/s, SNOPT 219 s to 14.47: its main solve hit the iteration limit; docs/solver_choice.md)
+warm_collision_screen: true  # a warm cell screens its collision rows at its start (its neighbour's swing) too: measured on a +x
+                            # neighbour of paper_cwc, 249 -> 180 s, the same optimum (stages/patterns/solve.py cell_settings)
 validate: true              # each solved pattern in PyBullet
 ball: false                 # with the tennis ball coming to the cell's target at t_h
 ik_tolerance: 1.0e-9        # hitting key pose IK [m, rad]

@@ -108,7 +108,7 @@ def _pattern(
 
 def _solved(inputs, hp: HitPose, conf, index: int, start: Start | None) -> SolvedSwing:
     """The cell's optimised swing (raises InfeasibleError or SolverError)."""
-    cs = solve_cell(inputs, hp.q, conf.offline, start, conf.patterns.warm_solver, log)
+    cs = solve_cell(inputs, hp.q, conf.offline, start, conf.patterns, log)
     runs = [
         SolverRun(iterations=r.iterations, status=r.status, wall_time_s=r.wall_time_s, solver=r.solver, success=r.success)
         for r in cs.solution.results

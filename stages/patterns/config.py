@@ -34,6 +34,10 @@ class PatternsConf:
     cell_from_method: str = choice(*METHODS, doc="the method of cell_from's sweep whose rates give the cell")
     warm_start: bool = flag("each cell's solve starts from its nearest solved neighbour (false: every cell cold)")
     warm_solver: str = text(doc="NLP backend of a warm-started cell's main solve (an offline backend name, e.g. casadi_ipopt, snopt)")
+    warm_collision_screen: bool = flag(
+        "a warm-started cell's solves screen the collision rows at their start too (offline.collision_screen_start true for "
+        "the cell: the neighbour's swing is near this cell's optimum); false: offline.collision_screen_start as configured"
+    )
     validate: bool = flag("run each solved pattern in PyBullet (validate.* settings)")
     ball: bool = flag("validate with the tennis ball coming to the cell's target at t_h (validate.ball settings)")
     ik_tolerance: float = number(gt=0.0, le=1e-3, doc="hitting key pose IK residual tolerance [m, rad]")

@@ -12,7 +12,10 @@ same for every cell and a neighbour's swing is a valid start. :func:`solve_cell`
   this problem's Eq. 10 ends and moved onto this cell's hitting key pose by the least-jerk change; then each family's
   start, the soles restored onto the floor) and ``patterns.warm_solver`` for the main solve (IPOPT by default: on a
   +5 cm neighbour of paper_cwc SNOPT's main solve hit its iteration limit, docs/solver_choice.md); the exchange loop
-  with ``offline.refine_solver``.
+  with ``offline.refine_solver``. With ``patterns.warm_collision_screen`` (default) a warm cell's solves from its start
+  screen the collision rows there too (``offline.collision_screen_start`` true for the cell): paper_cwc holds every
+  collision row in its solves from the minimum-jerk start, whose arms are decimetres from the optimum's, but a
+  neighbour's swing is centimetres from this cell's optimum (measured: :func:`cell_settings`).
 """
 
 from __future__ import annotations
@@ -59,8 +62,26 @@ class CellSolve:
         return spline_message(self.problem, self.solution.x)
 
 
-def solve_cell(inputs: OfflineInputs, hit_pose: np.ndarray, off, start: Start | None, warm_solver: str, log: logging.Logger) -> CellSolve:
-    """The verified optimal swing through ``hit_pose`` (n_dof,), cold (``start`` None) or from ``start`` (module docstring).
+def cell_settings(off, patterns, warm: bool):
+    """The offline settings of a cell's solve: ``off`` without its progress bar (the cells run in joblib workers: their
+    solves log, and the grid has its own bar); warm (``warm``): the main solve with ``patterns.warm_solver``, and the
+    collision rows screened at the start with ``patterns.warm_collision_screen``.
+
+    Measured (2026-12-25, the 5 x 5 grid's cells next to paper_cwc's base swing at 14.40 m/s, each pair side by side
+    on 2 cores, validation off): +0.05 m in x, screened at the start 180 s (1822 NLP rows in the main solve: 133
+    iterations, 57 s), every row 249 s (2981 rows: 183 iterations, 110 s), the same optimum (13.759 m/s at t_h
+    1.400 s); -0.17 m in z, screened 173 s (main solve 37 s, 4 exchange rounds) to 13.67 m/s at t_h 1.273 s, every row 390 s
+    (main solve 72 s, 8 rounds) to 13.75 m/s at 1.250 s (both restarted once: the racket through the left hand).
+    """
+    if not warm:
+        return replace(off, progress=False)
+    screen = bool(off.collision_screen_start or patterns.warm_collision_screen)
+    return replace(off, solver=patterns.warm_solver, collision_screen_start=screen, progress=False)
+
+
+def solve_cell(inputs: OfflineInputs, hit_pose: np.ndarray, off, start: Start | None, patterns, log: logging.Logger) -> CellSolve:
+    """The verified optimal swing through ``hit_pose`` (n_dof,), cold (``start`` None) or from ``start`` (module docstring),
+    with :func:`cell_settings` (``patterns``: the ``patterns`` config group).
 
     Raises:
         InfeasibleError: a family cannot be met at all with this key pose (e.g. a collision pair closer than epsilon_c).
@@ -69,8 +90,7 @@ def solve_cell(inputs: OfflineInputs, hit_pose: np.ndarray, off, start: Start | 
     key_poses = np.array(inputs.key_poses, float)
     key_poses[1] = hit_pose
     check_feasible(build_problem(inputs.model, key_poses, inputs.soles, off))
-    # the cells run in joblib workers: their solves log, and the grid has its own progress bar
-    settings = replace(off, progress=False) if start is None else replace(off, solver=warm_solver, progress=False)
+    settings = cell_settings(off, patterns, warm=start is not None)
     result = solve_offline(inputs.model, key_poses, inputs.soles, settings, log, None if start is None else start.spline)
     log.info("patterns: verification on a %.0f Hz grid\n%s", off.verify_rate_hz, margin_table(result.margins))
     accept(result.solution, result.margins, off.verify_rate_hz, log)
