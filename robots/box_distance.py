@@ -129,32 +129,40 @@ class BoxPairDistances:
         return state
 
     # ------------------------------------------------------------------ queries
-    def _set(self, q: np.ndarray) -> None:
-        """Put the PyBullet robot in configuration q (n_dof,) (URDF root frame at q[:6])."""
-        p, c = self._p, self._cid
-        rot = Rotation.from_euler("ZYX", [q[5], q[4], q[3]])
-        pos = q[:3] + rot.apply(self._base_com)
-        p.resetBasePositionAndOrientation(self._body, pos.tolist(), (rot * self._base_inertial).as_quat().tolist(), physicsClientId=c)
-        if self._joints:
-            p.resetJointStatesMultiDof(self._body, self._joints, [[float(v)] for v in q[self._q_index]], physicsClientId=c)
+    def _base_poses(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """PyBullet's base position (T, 3) [m] and orientation (T, 4) (xyzw) of its inertial frame at configurations q
+        (T, n_dof) (URDF root frame at q[:, :6]), for all times in one batched rotation."""
+        rot = Rotation.from_euler("ZYX", q[:, [5, 4, 3]])
+        return q[:, :3] + rot.apply(self._base_com), (rot * self._base_inertial).as_quat()
 
-    def _closest(self, q: np.ndarray, needed: np.ndarray | None = None) -> tuple[np.ndarray, list]:
-        """Distances (T, P) [m] (capped; soft minimum when ``softness_m`` > 0) and, per (t, pair), the
-        contributing box pairs as (weight, distance, point on A, point on B, normal B -> A); only the (t, pair)
-        with ``needed`` (T, P) bool are queried (None: all), the others read the cap with no box pair."""
+    def _set(self, pos: np.ndarray, quat: np.ndarray, joints: np.ndarray) -> None:
+        """Put the PyBullet robot at base ``pos`` (3,), ``quat`` (4,) (:meth:`_base_poses`) and the pair links' joint
+        angles ``joints`` [rad] (q at their indices)."""
+        p, c = self._p, self._cid
+        p.resetBasePositionAndOrientation(self._body, pos.tolist(), quat.tolist(), physicsClientId=c)
+        if self._joints:
+            p.resetJointStatesMultiDof(self._body, self._joints, [[v] for v in joints.tolist()], physicsClientId=c)
+
+    def _closest(self, q: np.ndarray, needed: np.ndarray | None = None) -> tuple[np.ndarray, dict[tuple[int, int], list]]:
+        """Distances (T, P) [m] (capped; soft minimum when ``softness_m`` > 0) and, by (t, pair) where a box pair is
+        within the cap, the contributing box pairs as (weight, distance, point on A, point on B, normal B -> A); only
+        the (t, pair) with ``needed`` (T, P) bool are queried (None: all), the others read the cap with no box pair."""
         if self._cid is None:
             self._connect()
         p, c, body, cap, s = self._p, self._cid, self._body, self.query_distance_m, self.softness_m
         n_t, n_p = q.shape[0], len(self.pairs)
         dist = np.full((n_t, n_p), cap)
-        parts: list = [[[] for _ in range(n_p)] for _ in range(n_t)]
-        for t in range(n_t):
-            if needed is not None and not needed[t].any():
-                continue
-            self._set(q[t])
-            for k, (la, lb) in enumerate(self._pair_links):
-                if needed is not None and not needed[t, k]:
-                    continue
+        parts: dict[tuple[int, int], list] = {}
+        times = np.arange(n_t) if needed is None else np.flatnonzero(needed.any(1))
+        if not len(times):
+            return dist, parts
+        pos, quat = self._base_poses(q[times])
+        joints = q[times][:, self._q_index]
+        every = np.arange(n_p)
+        for n, t in enumerate(times.tolist()):
+            self._set(pos[n], quat[n], joints[n])
+            for k in (every if needed is None else np.flatnonzero(needed[t])).tolist():
+                la, lb = self._pair_links[k]
                 pts = [r for r in p.getClosestPoints(body, body, cap, la, lb, physicsClientId=c) if r[8] < cap]
                 if not pts:
                     continue
@@ -169,7 +177,7 @@ class BoxPairDistances:
                     i = int(np.argmin(d))
                     pts, w = [pts[i]], np.ones(1)
                     dist[t, k] = d[i]
-                parts[t][k] = [(wi, r[8], r[5], r[6], r[7]) for wi, r in zip(w, pts) if wi > 1e-12]
+                parts[t, k] = [(wi, r[8], r[5], r[6], r[7]) for wi, r in zip(w, pts) if wi > 1e-12]
         return dist, parts
 
     def __call__(self, q: torch.Tensor, needed: np.ndarray | None = None) -> torch.Tensor:
@@ -207,8 +215,11 @@ class BoxPairDistances:
         jacs = {l: km.jacobian(q, l, poses=poses) for l in links}
         n_t, n_dof = q.shape[0], q.shape[1]
         grad = torch.zeros(n_t, len(self.pairs), n_dof, dtype=DT)
+        by_pair: dict[int, list] = {}
+        for (t, k), found in parts.items():  # in time order per pair
+            by_pair.setdefault(k, []).extend((t, *part) for part in found)
         for k, (a, b) in enumerate(self.pairs):
-            rows = [(t, *part) for t in range(n_t) for part in parts[t][k]]
+            rows = by_pair.get(k)
             if not rows:
                 continue
             ts = torch.as_tensor([r[0] for r in rows])

@@ -182,3 +182,76 @@ def test_an_exchange_round_through_a_joining_pair_re_solves_from_the_start_swing
     assert POOLED in fam.pairs.names and fam.crossed
     assert len(seen) == 1 and np.array_equal(seen[0][0], start)
     assert seen[0][1] and not prob.from_start  # the restart ran as a solve from the start (offline.collision_screen_start)
+
+
+@pytest.mark.parametrize(("scope", "screen"), [("all", "0.05"), ("listed", "null")])
+def test_the_held_pairs_dense_check_queries_pybullet_only_where_it_decides(swing_model, keys, scope, screen):
+    """The NLP's pairs on the dense grid: PyBullet only where the capsule bound's clearance is within
+    offline.collision_screen_m + the tolerance or below the worst exact clearance. The margin table's worst entry, its
+    pair and time, and the exchange trigger wherever it is within that reach are PyBullet's own (every pair and time
+    queried independently); every other entry is a lower bound at least the reach; far fewer queries than entries.
+    With no screen (the reach is the tolerance, and no listed pair comes that near) the worst is still exact."""
+    key_q, soles = keys
+    off = conf("offline=paper", "offline.grid_rate_hz=5.0", f"offline.collision_scope={scope}",
+               f"offline.collision_screen_m={screen}").offline
+    prob = build_problem(swing_model, key_q, soles, off)
+    fam = next(f for f in prob.families if isinstance(f, Collision))
+    swing = prob.dense_swing(prob.warm_start(1.6), 200.0)
+    names, n_held = list(fam.pairs.names), len(fam.pairs.names)
+    ref = BoxPairDistances(swing_model.kinematics, swing_model.urdf, list(fam.pairs.pairs), query_distance_m=10.0,
+                           softness_m=off.collision_softness_m)
+    exact = ref(swing.q).numpy() - fam.margins_m
+    queried = []
+    real = fam.pairs._closest
+
+    def counted(q, needed=None):
+        queried.append(q.shape[0] * n_held if needed is None else int(needed.sum()))
+        return real(q, needed)
+
+    fam.pairs._closest = counted
+    held = fam._dense(swing)[0][:, :n_held]
+    reach = (off.collision_screen_m or 0.0) + COLLISION_TOL_M
+    worst = np.unravel_index(int(np.argmin(exact)), exact.shape)
+    assert held[worst] == pytest.approx(exact[worst], abs=1e-12) and held.min() == pytest.approx(exact.min(), abs=1e-12)
+    near = exact < reach
+    assert np.allclose(held[near], exact[near], atol=1e-12) and np.all(held <= exact + 1e-9)
+    assert np.all((held >= reach - 1e-12) | np.isclose(held, exact, atol=1e-12))
+    assert 0 < sum(queried) < 0.5 * exact.size, (sum(queried), exact.size)
+    if fam.pool is None:  # the margin table and the trigger on the held pairs alone
+        (margin,) = fam.margins(swing)
+        assert (margin.where, margin.time_s) == (names[worst[1]], pytest.approx(float(swing.t[worst[0]])))
+        trigger = fam.exchange_margin(swing, off.refine_trigger)
+        low = exact.min(1) < reach
+        assert np.allclose(trigger[low], exact.min(1)[low] + off.refine_trigger * COLLISION_TOL_M, atol=1e-12)
+    else:
+        assert not near.all() and near.any()
+    n_before = len(queried)
+    fam.margins(prob.dense_swing(prob.warm_start(1.6), 200.0))  # the same x and rate: the same swing, no new query
+    assert len(queried) == n_before
+
+
+def test_the_worst_held_clearance_is_exact_even_where_no_bound_comes_within_the_reach(swing_model, keys):
+    """A tight bound (PyBullet's distance less 1 mm, a valid lower bound) on a swing held in the hitting key pose, where
+    every listed pair is centimetres clear: no entry is within the reach (the tolerance, no screen), so the bound alone
+    would report every entry 1 mm low; the second pass queries the entries below the worst exact one (here: all), and
+    the worst margin is PyBullet's."""
+    key_q, soles = keys
+    off = conf("offline=paper", "offline.grid_rate_hz=5.0", "offline.collision_scope=listed", "offline.collision_screen_m=null").offline
+    prob = build_problem(swing_model, key_q, soles, off)
+    fam = next(f for f in prob.families if isinstance(f, Collision))
+    q = torch.as_tensor(np.repeat(key_q[1:2], 5, 0))
+    swing = DenseSwing(torch.linspace(0.0, 1.0, 5, dtype=torch.float64), q, torch.zeros_like(q), torch.zeros_like(q), 0.5, q[0])
+    ref = BoxPairDistances(swing_model.kinematics, swing_model.urdf, list(fam.pairs.pairs), query_distance_m=10.0,
+                           softness_m=off.collision_softness_m)
+    exact = ref(swing.q).numpy() - fam.margins_m
+    assert exact.min() > 10 * COLLISION_TOL_M
+
+    class Tight:
+        pairs = list(fam.pairs.pairs)
+
+        def __call__(self, q):
+            return torch.as_tensor(ref(q).numpy() - 1e-3)
+
+    fam._held_bound = Tight()
+    (margin,) = fam.margins(swing)
+    assert margin.worst_margin == pytest.approx(exact.min(), abs=1e-12) and margin.ok

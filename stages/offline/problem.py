@@ -107,6 +107,7 @@ class SwingProblem:
         """True while a solve from the start swing runs (the band schedule, a restart): no solve of this problem
         converged near its point, so the families with ``screen_from_start`` False hold every row."""
         self.tree: RigidBodyTree | None = None  # full dynamics (:func:`build_problem`)
+        self._dense_seen: tuple[np.ndarray, float, DenseSwing] | None = None
         n_grid = int(np.ceil(settings.duration_s * settings.grid_rate_hz)) + 1
         self.set_grid(torch.linspace(0.0, settings.duration_s, n_grid, dtype=DT))
         self.jerk_gram = self.spline.jerk_gram()
@@ -179,12 +180,21 @@ class SwingProblem:
         return np.r_[self.elim.coordinates(torch.as_tensor(p, dtype=DT)).reshape(-1).numpy(), t_h]
 
     def dense_swing(self, x, rate_hz: float) -> DenseSwing:
-        """The swing of x sampled at ``rate_hz`` [Hz] over [0, t_f], and theta(t_h)."""
+        """The swing of x sampled at ``rate_hz`` [Hz] over [0, t_f], and theta(t_h).
+
+        The same object for the same x and rate as the last call: the families cache their dense values per swing, so
+        the final verification reads the last exchange round's check instead of redoing it."""
+        key = torch.as_tensor(x, dtype=DT).detach().numpy().copy()
+        seen = self._dense_seen
+        if seen is not None and seen[1] == rate_hz and np.array_equal(seen[0], key):
+            return seen[2]
         p = self.control_points(x)
         t = self.spline.sample_times(rate_hz)
         _, t_h = self.unpack(x)
         q_hit = self.spline.basis(t_h.reshape(1), 0)[0] @ p
-        return DenseSwing(t, *(self.spline.evaluate(p, t, o) for o in range(3)), float(t_h), q_hit)
+        swing = DenseSwing(t, *(self.spline.evaluate(p, t, o) for o in range(3)), float(t_h), q_hit)
+        self._dense_seen = (key, float(rate_hz), swing)
+        return swing
 
     # ------------------------------------------------------------------ objective (Eq. 9)
     def racket_normal_speed(self, p: torch.Tensor, t: torch.Tensor) -> torch.Tensor:

@@ -168,6 +168,8 @@ class Collision(Family, name="collision", unit="m", quantity="pair distance (box
         self.screen = ctx.off.collision_screen_m
         self.screen_from_start = bool(ctx.off.collision_screen_start)
         self._pair_dofs: list[np.ndarray] | None = None
+        self._held_bound: BoxDistanceBound | None = None
+        self._held_seen: tuple[DenseSwing, tuple, np.ndarray] | None = None
 
     def clearance(self, distances: torch.Tensor) -> torch.Tensor:
         """The family's formula: distance - epsilon_c (per pair: :attr:`margins_m`)."""
@@ -196,9 +198,38 @@ class Collision(Family, name="collision", unit="m", quantity="pair distance (box
         with torch.no_grad():
             return self.clearance(self.pairs(self.problem.grid_state(z, self.name)[0])).reshape(-1).numpy()
 
+    def _held_dense(self, swing: DenseSwing) -> np.ndarray:
+        """(T, n_pairs) clearance [m] of the NLP's pairs on the dense grid.
+
+        With box geometry the capsule bound (:class:`~swingopt.robots.box_bound.BoxDistanceBound`) picks the PyBullet
+        queries: exact wherever the bound's clearance is below ``offline.collision_screen_m`` + the tolerance, and then
+        wherever it is below the smallest exact clearance found (so the worst entry is always exact); elsewhere the
+        bound's clearance, a lower bound that is larger than both. Every decision on these values (the exchange
+        trigger, the tolerance, the worst margin and where it is) is therefore the same as on the exact distances.
+        Cached per swing and pair set (the exchange round's check and the final verification share a swing)."""
+        key = tuple(self.pairs.names)
+        if self._held_seen is not None and self._held_seen[0] is swing and self._held_seen[1] == key:
+            return self._held_seen[2]
+        if not isinstance(self.pairs, BoxPairDistances) or not self.pairs.names:
+            held = self.clearance(self.pairs(swing.q)).numpy()
+        else:
+            if self._held_bound is None or self._held_bound.pairs != list(self.pairs.pairs):
+                self._held_bound = BoxDistanceBound(self._model.kinematics, self._model.urdf, list(self.pairs.pairs),
+                                                    softness_m=self._off.collision_softness_m)
+            held = self._held_bound(swing.q).numpy() - self.margins_m
+            near = held < (self.screen or 0.0) + COLLISION_TOL_M
+            if near.any():
+                held[near] = self.clearance(self.pairs(swing.q, near)).numpy()[near]
+            worst = float(held[near].min()) if near.any() else np.inf
+            rest = ~near & (held < worst)  # bounded entries that may lie below the worst exact one: none is left after these
+            if rest.any():
+                held[rest] = self.clearance(self.pairs(swing.q, rest)).numpy()[rest]
+        self._held_seen = (swing, key, held)
+        return held
+
     def _dense(self, swing: DenseSwing) -> tuple[np.ndarray, list[str]]:
         """(T, n_pairs + n_pooled) clearance [m] on the dense grid, and the pair labels: the NLP's pairs, then the pool's."""
-        held = self.clearance(self.pairs(swing.q)).numpy()
+        held = self._held_dense(swing)
         if self.pool is None:
             return held, list(self.pairs.names)
         # exact wherever a pooled pair may be worse than the tolerance or than the NLP's worst pair: the reported worst
