@@ -201,3 +201,21 @@ def test_parallel_starts_give_the_sequential_spread_and_report_each_start(swing_
     for p, s in zip(parallel.starts.runs, sequential.starts.runs):
         assert p.objective == pytest.approx(s.objective, rel=1e-9) and p.verified == s.verified
     assert parallel.starts.kept == sequential.starts.kept
+
+
+@pytest.mark.parametrize(("max_failed", "expected_rounds"), [("2", 2), ("null", 5)])
+def test_the_exchange_ends_after_max_failed_rounds_re_solves_without_success(swing_model, keys, max_failed, expected_rounds):
+    """Every solve stops at its one IPOPT iteration (the real backend: Maximum_Iterations_Exceeded, no success) and the
+    dense check keeps finding violations: with offline.max_failed_rounds=2 the exchange ends after 2 such re-solves,
+    with null it runs every one of offline.refinements (5)."""
+    from swingopt.stages.offline.backends import get_backend
+    from swingopt.stages.offline.exchange import solve_with_exchange
+
+    prob = problem(swing_model, keys, *SMALL, "offline.max_iterations=1", "offline.refinements=5", "offline.verify_rate_hz=50",
+                   f"offline.max_failed_rounds={max_failed}", "offline.progress=false")
+    off = conf(*SMALL, "offline.max_iterations=1", "offline.refinements=5", "offline.verify_rate_hz=50",
+               f"offline.max_failed_rounds={max_failed}", "offline.progress=false").offline
+    solution = solve_with_exchange(prob, off, LOG, get_backend(off.solver), get_backend(off.refine_solver))
+    assert len(solution.results) == 1 + expected_rounds
+    assert not any(r.success for r in solution.results) and all(r.iterations == 1 for r in solution.results)
+    assert len(solution.warnings) == 1 + expected_rounds

@@ -215,6 +215,11 @@ def test_a_warm_cell_screens_its_collision_rows_at_its_start_and_a_cold_one_keep
     c.patterns.warm_collision_screen = False
     off_option = cell_settings(c.offline, c.patterns, warm=True)
     assert off_option.collision_screen_start is own_screen and off_option.solver == "slsqp"
+    # a cell's exchange ends after patterns.max_failed_rounds failed re-solves (the offline stage's own: every round)
+    assert c.offline.max_failed_rounds is None and warm.max_failed_rounds == cold.max_failed_rounds == c.patterns.max_failed_rounds == 3
+    c.patterns.max_failed_rounds = None
+    c.offline.max_failed_rounds = 5
+    assert [cell_settings(c.offline, c.patterns, warm=w).max_failed_rounds for w in (True, False)] == [5, 5]
     # every other offline key is the preset's
-    assert {k: v for k, v in vars(warm).items() if k not in ("collision_screen_start", "solver", "progress")} == {
-        k: v for k, v in vars(c.offline).items() if k not in ("collision_screen_start", "solver", "progress")}
+    changed = ("collision_screen_start", "solver", "progress", "max_failed_rounds")
+    assert {k: v for k, v in vars(warm).items() if k not in changed} == {k: v for k, v in vars(c.offline).items() if k not in changed}

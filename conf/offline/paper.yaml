@@ -39,6 +39,8 @@ refine_solver: casadi_ipopt  # the exchange re-solves, warm-started from the pre
 max_iterations: 300
 optimality_tolerance: null   # of the main solve (null: tolerance)
 refinements: 8             # paper_cwc over every pair: 7 rounds (the arms crossed, a restart from the start swing; 5 left the ZMP 7.8 mm out)
+max_failed_rounds: null    # end the exchange after this many re-solves in a row without success (null: every round; the
+                           # pattern grid's cells use patterns.max_failed_rounds)
 refine_optimality_tolerance: 1.0e-4  # re-solves near the optimum: feasibility stays 1e-6
 refine_trigger: 0.5        # refine where a dense-grid violation exceeds half its tolerance
 tolerance: 1.0e-6          # IPOPT tol / constr_viol_tol; SNOPT major feasibility / optimality tolerance

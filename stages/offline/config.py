@@ -63,6 +63,9 @@ class OfflineConf:
     refine_solver: str = text(doc="solver of the exchange re-solves")
     max_iterations: int = integer(ge=1, le=100000, doc="iterations per solve")
     refinements: int = integer(ge=0, le=100, doc="exchange steps: add dense-grid violation times and re-solve")
+    max_failed_rounds: int | None = integer(ge=1, le=100, nullable=True,
+                                            doc="end the exchange after this many re-solves in a row without success (the dense "
+                                                "check then decides); null: every round of refinements")
     optimality_tolerance: float | None = number(gt=0.0, lt=1.0, nullable=True, doc="of the main solve (null: tolerance)")
     refine_optimality_tolerance: float | None = number(gt=0.0, lt=1.0, nullable=True, doc="of the exchange re-solves (null: tolerance)")
     refine_trigger: float = number(gt=0.0, le=1.0, doc="refine where a dense-grid violation exceeds this fraction of its tolerance")

@@ -6,7 +6,8 @@
    the configured band (``offline.solver``); these and the restarts from the start swing run with
    :attr:`SwingProblem.from_start` (with ``offline.collision_screen_start: false``, paper_cwc's, the collision
    rows are not screened there: :class:`Collision`).
-3. Exchange (``offline.refinements`` rounds at most): the dense check (``offline.verify_rate_hz``)
+3. Exchange (``offline.refinements`` rounds at most; ``offline.max_failed_rounds`` re-solves in a row without success end
+   it early): the dense check (``offline.verify_rate_hz``)
    finds, per family, the times where its margin uses more than ``offline.refine_trigger`` of its
    tolerance, the rows left out but violated, and the constraints a family checks outside the NLP
    (collision pairs beyond the listed ones); they join that family's grid / rows and
@@ -173,7 +174,13 @@ def solve_with_exchange(problem: SwingProblem, off, log: logging.Logger, main: B
     start = problem.start(off.hit_time_init_s, log, x0)
     solution = Solution(start, start.copy())
     solve_bands(problem, off, log, main, solution)
+    failed = 0
     for r in range(1, off.refinements + 1):
         if not exchange_round(problem, off, log, refine, solution, r):
+            break
+        failed = 0 if solution.last.success else failed + 1
+        if off.max_failed_rounds is not None and failed >= off.max_failed_rounds and r < off.refinements:
+            log.warning("offline: refinement %d: %d re-solves in a row without success (offline.max_failed_rounds): the exchange "
+                        "ends here, the dense check decides", r, failed)
             break
     return solution

@@ -38,6 +38,11 @@ class PatternsConf:
         "a warm-started cell's solves screen the collision rows at their start too (offline.collision_screen_start true for "
         "the cell: the neighbour's swing is near this cell's optimum); false: offline.collision_screen_start as configured"
     )
+    max_failed_rounds: int | None = integer(
+        ge=1, le=100, nullable=True,
+        doc="a cell's exchange ends after this many re-solves in a row without success (offline.max_failed_rounds for the cells; "
+            "null: offline.max_failed_rounds as configured)",
+    )
     validate: bool = flag("run each solved pattern in PyBullet (validate.* settings)")
     ball: bool = flag("validate with the tennis ball coming to the cell's target at t_h (validate.ball settings)")
     ik_tolerance: float = number(gt=0.0, le=1e-3, doc="hitting key pose IK residual tolerance [m, rad]")

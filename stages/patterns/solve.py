@@ -64,8 +64,9 @@ class CellSolve:
 
 def cell_settings(off, patterns, warm: bool):
     """The offline settings of a cell's solve: ``off`` without its progress bar (the cells run in joblib workers: their
-    solves log, and the grid has its own bar); warm (``warm``): the main solve with ``patterns.warm_solver``, and the
-    collision rows screened at the start with ``patterns.warm_collision_screen``.
+    solves log, and the grid has its own bar) and with ``patterns.max_failed_rounds`` (a failed cell is a result: it need
+    not run every exchange round at the iteration limit); warm (``warm``): the main solve with ``patterns.warm_solver``,
+    and the collision rows screened at the start with ``patterns.warm_collision_screen``.
 
     Measured (2026-12-25, the 5 x 5 grid's cells next to paper_cwc's base swing at 14.40 m/s, each pair side by side
     on 2 cores, validation off): +0.05 m in x, screened at the start 180 s (1822 NLP rows in the main solve: 133
@@ -73,10 +74,11 @@ def cell_settings(off, patterns, warm: bool):
     1.400 s); -0.17 m in z, screened 173 s (main solve 37 s, 4 exchange rounds) to 13.67 m/s at t_h 1.273 s, every row 390 s
     (main solve 72 s, 8 rounds) to 13.75 m/s at 1.250 s (both restarted once: the racket through the left hand).
     """
+    rounds = off.max_failed_rounds if patterns.max_failed_rounds is None else patterns.max_failed_rounds
     if not warm:
-        return replace(off, progress=False)
+        return replace(off, progress=False, max_failed_rounds=rounds)
     screen = bool(off.collision_screen_start or patterns.warm_collision_screen)
-    return replace(off, solver=patterns.warm_solver, collision_screen_start=screen, progress=False)
+    return replace(off, solver=patterns.warm_solver, collision_screen_start=screen, progress=False, max_failed_rounds=rounds)
 
 
 def solve_cell(inputs: OfflineInputs, hit_pose: np.ndarray, off, start: Start | None, patterns, log: logging.Logger) -> CellSolve:
