@@ -179,7 +179,7 @@ def test_no_arguments_run_the_whole_card(tmp_path):
     assert "[3/5] offline: running (typically" in log
     offline_art = read_artefact(run / "offline.mcap", expected_stage="offline")
     offline = offline_art.read_first(OFFLINE_SUMMARY, OfflineSummary)
-    # paper_cwc: 14.40 m/s measured (14.46-14.69 before the unscreened start solve; the paper preset's 15.6 does not execute)
+    # paper_cwc: 14.40-14.43 m/s measured (14.46-14.69 before the unscreened start solve; the paper preset's 15.6 does not execute)
     assert offline.speed_at_hit_m_s > 14.3
     pairs = offline_art.read_first(COLLISION_PAIRS_TOPIC, CollisionPairs)  # Eq. 13 over every pair PyBullet collides
     sources = [p.source for p in pairs.pairs]

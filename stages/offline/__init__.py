@@ -26,13 +26,13 @@ class OfflineStage(Stage):
     summary = "optimal B-spline swing, Eqs. 9-15, verified at 1 kHz"
     work = "swingopt.stages.offline.stage"  # preflight(conf), run(ctx, out); imported when the stage checks or runs
 
-    TYPICAL_S = {"paper": 330.0, "paper_cwc": 200.0}
+    TYPICAL_S = {"paper": 330.0, "paper_cwc": 130.0}
     """Stage wall time per preset, one start, on 2 cores: paper 69 s (2026-12-21, quiet, the listed pairs only), 382 s
     (2026-12-24, every pair, two restarts and 8 rounds, beside the test suite);
     paper_cwc 275 s and 250 s (2026-12-22, Eq. 13 over every pair, beside one and two other solves; 112-144 s quiet on
     the listed pairs: docs/solver_choice.md, docs/offline.md), 358 s (2026-12-24, a restart after the arms crossed and
     7 exchange rounds, beside another process), 192 s (2026-12-24 (h), quiet, ``collision_screen_start: false``: no
-    restart, 4 rounds)."""
+    restart, 4 rounds), 129 s (2026-12-25, alone in the no-argument card: the 1 kHz checks through the capsule bound)."""
 
     def typical_s(self, conf: Any) -> float | None:
         off = conf.offline
