@@ -211,10 +211,9 @@ def test_the_exchange_ends_after_max_failed_rounds_re_solves_without_success(swi
     from swingopt.stages.offline.backends import get_backend
     from swingopt.stages.offline.exchange import solve_with_exchange
 
-    prob = problem(swing_model, keys, *SMALL, "offline.max_iterations=1", "offline.refinements=5", "offline.verify_rate_hz=50",
-                   f"offline.max_failed_rounds={max_failed}", "offline.progress=false")
-    off = conf(*SMALL, "offline.max_iterations=1", "offline.refinements=5", "offline.verify_rate_hz=50",
-               f"offline.max_failed_rounds={max_failed}", "offline.progress=false").offline
+    overrides = (*SMALL, "offline.max_iterations=1", "offline.refinements=5", "offline.verify_rate_hz=50",
+                 f"offline.max_failed_rounds={max_failed}", "offline.progress=false")
+    prob, off = problem(swing_model, keys, *overrides), conf(*overrides).offline
     solution = solve_with_exchange(prob, off, LOG, get_backend(off.solver), get_backend(off.refine_solver))
     assert len(solution.results) == 1 + expected_rounds
     assert not any(r.success for r in solution.results) and all(r.iterations == 1 for r in solution.results)

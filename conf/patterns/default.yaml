@@ -13,7 +13,7 @@ warm_solver: casadi_ipopt   # backend of a warm-started main solve (measured 202
 warm_collision_screen: true  # a warm cell screens its collision rows at its start (its neighbour's swing) too: measured on a +x
                             # neighbour of paper_cwc, 249 -> 180 s, the same optimum (stages/patterns/solve.py cell_settings)
 max_failed_rounds: 3        # a cell's exchange ends after 3 re-solves in a row at no success (the dense check decides): on the 5 x 5 grid
-                            # of 2026-12-25 two failing cells ran 3 and 7 such rounds (1167 s, > 1200 s); paper_cwc once came back after 2
+                            # of 2026-12-25 two failing cells ran 3 and 7 such rounds (1167 s, 1280 s); paper_cwc once came back after 2
 validate: true              # each solved pattern in PyBullet
 ball: false                 # with the tennis ball coming to the cell's target at t_h
 ik_tolerance: 1.0e-9        # hitting key pose IK [m, rad]
