@@ -38,6 +38,9 @@ solver: casadi_ipopt      # chosen by measurement: docs/solver_choice.md
 refine_solver: casadi_ipopt  # the exchange re-solves, warm-started from the previous primal-dual point (SNOPT's QPs stalled for minutes in some rounds): docs/solver_choice.md
 max_iterations: 300
 optimality_tolerance: null   # of the main solve (null: tolerance)
+stall_iterations: null     # end an IPOPT solve whose objective stayed within stall_tolerance over this many iterations, at its
+                           # best feasible iterate (stages/offline/backends/stall.py; null: never)
+stall_tolerance: 1.0e-4    # relative band of the objective over stall_iterations
 refinements: 8             # paper_cwc over every pair: 7 rounds (the arms crossed, a restart from the start swing; 5 left the ZMP 7.8 mm out)
 max_failed_rounds: null    # end the exchange after this many re-solves in a row without success (null: every round; the
                            # pattern grid's cells use patterns.max_failed_rounds)

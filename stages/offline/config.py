@@ -66,6 +66,10 @@ class OfflineConf:
     max_failed_rounds: int | None = integer(ge=1, le=100, nullable=True,
                                             doc="end the exchange after this many re-solves in a row without success (the dense "
                                                 "check then decides); null: every round of refinements")
+    stall_iterations: int | None = integer(ge=2, le=100000, nullable=True,
+                                           doc="end an IPOPT solve whose objective stayed within stall_tolerance over this many "
+                                               "iterations, at its best feasible iterate (backends/stall.py); null: never")
+    stall_tolerance: float = number(gt=0.0, lt=1.0, doc="relative objective band of stall_iterations")
     optimality_tolerance: float | None = number(gt=0.0, lt=1.0, nullable=True, doc="of the main solve (null: tolerance)")
     refine_optimality_tolerance: float | None = number(gt=0.0, lt=1.0, nullable=True, doc="of the exchange re-solves (null: tolerance)")
     refine_trigger: float = number(gt=0.0, le=1.0, doc="refine where a dense-grid violation exceeds this fraction of its tolerance")

@@ -111,7 +111,8 @@ def solve_bands(problem: SwingProblem, off, log: logging.Logger, backend: Backen
     """The main solves: each band of ``offline.band_schedule`` looser than ``offline.sole_band_m``, then that band."""
     sole = problem.family_of(Sole)
     bands = [b for b in off.band_schedule if b > off.sole_band_m] + [off.sole_band_m] if sole is not None else [off.sole_band_m]
-    options = SolveOptions(off.max_iterations, off.tolerance, off.optimality_tolerance, PROGRESS_EVERY)
+    options = SolveOptions(off.max_iterations, off.tolerance, off.optimality_tolerance, PROGRESS_EVERY,
+                           stall_iterations=off.stall_iterations, stall_tolerance=off.stall_tolerance)
     for k, band in enumerate(bands, 1):
         if sole is not None:
             sole.set_band(band)
@@ -149,7 +150,8 @@ def exchange_round(problem: SwingProblem, off, log: logging.Logger, backend: Bac
              r, off.verify_rate_hz, ", ".join(f"{k} +{v}" for k, v in added.items()) or "none", problem.grid_size())
     # feasibility one decade tighter than the main solve: SNOPT's is relative to the row scale, and the 1 kHz check
     # holds the hit pose (Eq. 10) to 1e-6 absolute; optimality stays at refine_optimality_tolerance
-    options = SolveOptions(off.max_iterations, 0.1 * off.tolerance, off.refine_optimality_tolerance, PROGRESS_EVERY)
+    options = SolveOptions(off.max_iterations, 0.1 * off.tolerance, off.refine_optimality_tolerance, PROGRESS_EVERY,
+                           stall_iterations=off.stall_iterations, stall_tolerance=off.stall_tolerance)
     # constraints that joined violated make the previous multipliers (and IPOPT's small warm-start mu) a poor start:
     # that re-solve starts from the point alone; where the point goes through one of them (links overlapping), it
     # starts from the start swing (measured: paper_cwc's main solve crossed the left forearm with the racket arm, 8.7 cm

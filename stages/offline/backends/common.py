@@ -28,6 +28,9 @@ class SolveOptions:
         progress_every: log progress every this many iterations / evaluations.
         on_progress: called with each progress record (count, objective, speed at t_h [m/s], worst violation), as
             often as the log line (None: not called); the exchange loop's progress bar.
+        stall_iterations: end a solve whose objective has stayed within ``stall_tolerance`` over this many iterations
+            at its best feasible iterate (:mod:`.stall`; None: never). Backends with ``supports_stall`` honour it.
+        stall_tolerance: the relative objective band of ``stall_iterations``.
     """
 
     max_iterations: int
@@ -35,6 +38,8 @@ class SolveOptions:
     optimality_tolerance: float | None
     progress_every: int
     on_progress: Callable[[tuple[int, float, float, float]], None] | None = None
+    stall_iterations: int | None = None
+    stall_tolerance: float = 1e-4
 
 
 @dataclass(frozen=True)
@@ -89,10 +94,12 @@ class Backend(ABC):
     Class attributes:
         name: the name in ``offline.solver`` / ``offline.refine_solver``.
         supports_warm_start: :meth:`solve` uses ``warm`` (a previous solve's primal-dual point).
+        supports_stall: :meth:`solve` honours ``SolveOptions.stall_iterations`` (the others run to their own end).
     """
 
     name: ClassVar[str]
     supports_warm_start: ClassVar[bool] = False
+    supports_stall: ClassVar[bool] = False
 
     @abstractmethod
     def solve(self, problem: SwingProblem, x0: np.ndarray, options: SolveOptions, warm: WarmStart | None = None) -> SolveResult:

@@ -13,6 +13,7 @@ from scipy.sparse import csc_matrix
 
 from swingopt.stages.offline.backends.common import Backend, SolveOptions, SolveResult, WarmStart
 from swingopt.stages.offline.backends.sparse import SparseNLP, key_id
+from swingopt.stages.offline.backends.stall import StallMonitor
 from swingopt.stages.offline.problem import SwingProblem
 
 IPOPT_WARM_START = {"warm_start_init_point": "yes", "mu_init": 1e-6, "warm_start_bound_push": 1e-9,
@@ -95,6 +96,42 @@ class _Function(ca.Callback):
         return self._jac
 
 
+class _Iterates(ca.Callback):
+    """IPOPT's per-iteration callback (``iteration_callback``): hands each accepted iterate to a
+    :class:`~.stall.StallMonitor` and asks IPOPT to stop (``User_Requested_Stop``) once it has stalled."""
+
+    def __init__(self, monitor: StallMonitor, n: int, m: int) -> None:
+        ca.Callback.__init__(self)
+        self.monitor, self.n, self.m = monitor, n, m
+        self.construct("stall", {})
+
+    def get_n_in(self):
+        return ca.nlpsol_n_out()
+
+    def get_n_out(self):
+        return 1
+
+    def get_name_in(self, i):
+        return ca.nlpsol_out(i)
+
+    def get_name_out(self, i):
+        return "stop"
+
+    def get_sparsity_in(self, i):
+        name = ca.nlpsol_out(i)
+        if name == "f":
+            return ca.Sparsity.scalar()
+        if name in ("x", "lam_x"):
+            return ca.Sparsity.dense(self.n)
+        if name in ("g", "lam_g"):
+            return ca.Sparsity.dense(self.m)
+        return ca.Sparsity(0, 0)
+
+    def eval(self, arg):
+        x, f, g, lam_x, lam_g = (np.asarray(arg[ca.nlpsol_out().index(k)], float).reshape(-1) for k in ("x", "f", "g", "lam_x", "lam_g"))
+        return [1 if self.monitor.update(x, float(f[0]), g, lam_g, lam_x) else 0]
+
+
 class CasadiIpoptBackend(Backend):
     """``tolerance`` sets ``tol`` and ``constr_viol_tol`` (``tol``: ``optimality_tolerance`` where given).
 
@@ -105,20 +142,28 @@ class CasadiIpoptBackend(Backend):
 
     name = "casadi_ipopt"
     supports_warm_start = True
+    supports_stall = True
 
     def solve(self, problem: SwingProblem, x0: np.ndarray, options: SolveOptions, warm: WarmStart | None = None) -> SolveResult:
         t0 = time.perf_counter()
         nlp = SparseNLP(problem, x0, options.progress_every, options.on_progress)
         graph, callbacks = self._graph(nlp)
-        solver = ca.nlpsol("swing", "ipopt", graph, self._options(options, warm))
-        sol = solver(**self._arguments(nlp, x0, warm))
+        args = self._arguments(nlp, x0, warm)
+        opts = self._options(options, warm)
+        monitor = None
+        if options.stall_iterations is not None:
+            monitor = StallMonitor(options.stall_iterations, options.stall_tolerance, options.tolerance, args["lbg"], args["ubg"],
+                                   args["lbx"], args["ubx"])
+            opts["iteration_callback"] = _Iterates(monitor, len(x0), len(args["lbg"]))  # held by opts until the return
+        solver = ca.nlpsol("swing", "ipopt", graph, opts)
+        sol = solver(**args)
         del callbacks  # held until here: casadi does not own Python callbacks
         wall = time.perf_counter() - t0
         stats = solver.stats()
-        x = np.asarray(sol["x"], float).reshape(-1)
+        x, lam_g, lam_x, success, status = outcome(sol, stats, monitor)
         nlp.report(x, "final")
-        point = WarmStart(nlp.row_keys, np.asarray(sol["lam_g"], float).reshape(-1), np.asarray(sol["lam_x"], float).reshape(-1))
-        return SolveResult(self.name, x, bool(stats["success"]), f"IPOPT (casadi) {stats['return_status']}", int(stats["iter_count"]),
+        point = WarmStart(nlp.row_keys, lam_g, lam_x)
+        return SolveResult(self.name, x, success, status, int(stats["iter_count"]),
                            wall, nlp.n_fun, nlp.cache.n_jac, nlp.fun_time, nlp.cache.jac_time, nlp.history, point)
 
     @staticmethod
@@ -165,6 +210,18 @@ class CasadiIpoptBackend(Backend):
             args["lam_g0"] = np.array([old.get(key_id(k), 0.0) for k in nlp.row_keys])
             args["lam_x0"] = np.asarray(warm.lam_x, float)
         return args
+
+
+def outcome(sol: dict, stats: dict, monitor: StallMonitor | None) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool, str]:
+    """(x, lam_g, lam_x, success, status) of a solve: IPOPT's own point and verdict, or, where ``monitor`` stopped it
+    (:mod:`.stall`), the best feasible iterate, with success and a status that says so."""
+    if monitor is not None and monitor.stalled and monitor.best is not None:
+        best = monitor.best
+        return best.x, best.lam_g, best.lam_x, True, (
+            f"IPOPT (casadi) stalled: the objective within {monitor.tolerance:.0e} over {monitor.window} iterations, "
+            f"the best feasible iterate ({best.iteration}, violation {best.violation:.1e}) returned")
+    flat = [np.asarray(sol[k], float).reshape(-1) for k in ("x", "lam_g", "lam_x")]
+    return flat[0], flat[1], flat[2], bool(stats["success"]), f"IPOPT (casadi) {stats['return_status']}"
 
 
 BACKEND = CasadiIpoptBackend()
