@@ -220,6 +220,11 @@ def test_a_warm_cell_screens_its_collision_rows_at_its_start_and_a_cold_one_keep
     c.patterns.max_failed_rounds = None
     c.offline.max_failed_rounds = 5
     assert [cell_settings(c.offline, c.patterns, warm=w).max_failed_rounds for w in (True, False)] == [5, 5]
+    # a cell's solves stop at a stall after patterns.stall_iterations (the offline stage's own: never)
+    assert c.offline.stall_iterations is None and warm.stall_iterations == cold.stall_iterations == c.patterns.stall_iterations == 30
+    c.patterns.stall_iterations = None
+    c.offline.stall_iterations = 12
+    assert [cell_settings(c.offline, c.patterns, warm=w).stall_iterations for w in (True, False)] == [12, 12]
     # every other offline key is the preset's
-    changed = ("collision_screen_start", "solver", "progress", "max_failed_rounds")
+    changed = ("collision_screen_start", "solver", "progress", "max_failed_rounds", "stall_iterations")
     assert {k: v for k, v in vars(warm).items() if k not in changed} == {k: v for k, v in vars(c.offline).items() if k not in changed}

@@ -14,6 +14,9 @@ warm_collision_screen: true  # a warm cell screens its collision rows at its sta
                             # neighbour of paper_cwc, 249 -> 180 s, the same optimum (stages/patterns/solve.py cell_settings)
 max_failed_rounds: 3        # a cell's exchange ends after 3 re-solves in a row at no success (the dense check decides): on the 5 x 5 grid
                             # of 2026-12-25 two failing cells ran 3 and 7 such rounds (1167 s, 1280 s); paper_cwc once came back after 2
+stall_iterations: 30        # a cell's IPOPT solves end at their best feasible iterate once the objective stayed within
+                            # offline.stall_tolerance (1e-4) over 30 iterations: cell (4,3) of the 2026-12-25 grid 1127 -> 517
+                            # iterations (two re-solves dithered to the 300 limit); paper_cwc alone gains nothing (offline: null)
 validate: true              # each solved pattern in PyBullet
 ball: false                 # with the tennis ball coming to the cell's target at t_h
 ik_tolerance: 1.0e-9        # hitting key pose IK [m, rad]

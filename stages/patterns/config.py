@@ -43,6 +43,11 @@ class PatternsConf:
         doc="a cell's exchange ends after this many re-solves in a row without success (offline.max_failed_rounds for the cells; "
             "null: offline.max_failed_rounds as configured)",
     )
+    stall_iterations: int | None = integer(
+        ge=2, le=100000, nullable=True,
+        doc="a cell's IPOPT solves end at their best feasible iterate once the objective stayed within offline.stall_tolerance "
+            "over this many iterations (offline.stall_iterations for the cells; null: offline.stall_iterations as configured)",
+    )
     validate: bool = flag("run each solved pattern in PyBullet (validate.* settings)")
     ball: bool = flag("validate with the tennis ball coming to the cell's target at t_h (validate.ball settings)")
     ik_tolerance: float = number(gt=0.0, le=1e-3, doc="hitting key pose IK residual tolerance [m, rad]")

@@ -65,7 +65,10 @@ class CellSolve:
 def cell_settings(off, patterns, warm: bool):
     """The offline settings of a cell's solve: ``off`` without its progress bar (the cells run in joblib workers: their
     solves log, and the grid has its own bar) and with ``patterns.max_failed_rounds`` (a failed cell is a result: it need
-    not run every exchange round at the iteration limit); warm (``warm``): the main solve with ``patterns.warm_solver``,
+    not run every exchange round at the iteration limit) and ``patterns.stall_iterations`` (a dithering re-solve ends at its
+    best feasible iterate: cell (4,3) of the 2026-12-25 grid from its neighbour, 1127 -> 517 IPOPT iterations, 13.02 ->
+    13.03 m/s; paper_cwc alone, side by side: 468 -> 448 iterations, 340 -> 337 s, 14.43 -> 14.40 m/s, so the offline
+    stage keeps null); warm (``warm``): the main solve with ``patterns.warm_solver``,
     and the collision rows screened at the start with ``patterns.warm_collision_screen``.
 
     Measured (2026-12-25, the 5 x 5 grid's cells next to paper_cwc's base swing at 14.40 m/s, each pair side by side
@@ -75,10 +78,12 @@ def cell_settings(off, patterns, warm: bool):
     (main solve 72 s, 8 rounds) to 13.75 m/s at 1.250 s (both restarted once: the racket through the left hand).
     """
     rounds = off.max_failed_rounds if patterns.max_failed_rounds is None else patterns.max_failed_rounds
+    stall = off.stall_iterations if patterns.stall_iterations is None else patterns.stall_iterations
+    cell = replace(off, progress=False, max_failed_rounds=rounds, stall_iterations=stall)
     if not warm:
-        return replace(off, progress=False, max_failed_rounds=rounds)
+        return cell
     screen = bool(off.collision_screen_start or patterns.warm_collision_screen)
-    return replace(off, solver=patterns.warm_solver, collision_screen_start=screen, progress=False, max_failed_rounds=rounds)
+    return replace(cell, solver=patterns.warm_solver, collision_screen_start=screen)
 
 
 def solve_cell(inputs: OfflineInputs, hit_pose: np.ndarray, off, start: Start | None, patterns, log: logging.Logger) -> CellSolve:
