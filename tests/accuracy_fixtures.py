@@ -73,6 +73,7 @@ def make_pattern(grid: PatternGrid, index: int, status: str) -> Pattern:
         solve_time_s=20.0 + index,
         solver_runs=[],
         solver_warnings=[],
+        exchange=None,
         validation=None,
     )
 

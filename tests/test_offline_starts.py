@@ -218,3 +218,51 @@ def test_the_exchange_ends_after_max_failed_rounds_re_solves_without_success(swi
     assert len(solution.results) == 1 + expected_rounds
     assert not any(r.success for r in solution.results) and all(r.iterations == 1 for r in solution.results)
     assert len(solution.warnings) == 1 + expected_rounds
+
+
+def test_the_exchange_state_survives_its_message_onto_a_fresh_problem(swing_model, keys):
+    """problem_state -> /offline/exchange's message -> JSON -> a fresh problem of the same swing: the same grid times per
+    family, the same held rows, the same joined pairs (and so the same grids the families evaluate on)."""
+    from swingopt.pipeline.messages import from_json, to_json
+    from swingopt.stages.offline.families.contact import MarginFamily
+    from swingopt.stages.offline.messages import ExchangeGrid
+    from swingopt.stages.offline.starts import apply_state, exchange_message, exchange_state, problem_state
+
+    key_q, soles = keys
+    off = conf("offline=paper_cwc", "offline.grid_rate_hz=5.0", "offline.verify_rate_hz=100").offline
+    prob = build_problem(swing_model, key_q, soles, off)
+    prob.start(1.6, LOG)  # the pool pairs near the start swing join
+    prob.refine_grid([0.333, 1.111], "zmp")
+    prob.refine_grid([0.777], "collision")
+    contact = next(f for f in prob.families if isinstance(f, MarginFamily))
+    contact.active_rows = np.array([0, 3, 5])
+    before = problem_state(prob)
+    assert before["pairs"]["collision"], "no pool pair joined at the start: the pair part is not exercised"
+    message = from_json(ExchangeGrid, to_json(exchange_message(before)), "test")
+    fresh = build_problem(swing_model, key_q, soles, off)
+    apply_state(fresh, exchange_state(message))
+    after = problem_state(fresh)
+    assert {k: v.tolist() for k, v in after["refined"].items()} == {k: v.tolist() for k, v in before["refined"].items()}
+    assert after["rows"][contact.name].tolist() == [0, 3, 5]
+    assert after["pairs"] == before["pairs"]
+    for name in ("zmp", "collision"):
+        assert fresh.family_grid(name)[0].tolist() == prob.family_grid(name)[0].tolist()
+
+
+@pytest.mark.parametrize("warm_exchange", [True, False])
+def test_a_warm_cell_starts_in_its_neighbours_exchange_state(swing_model, keys, warm_exchange):
+    """solve_offline with a neighbour's exchange state: every start's problem holds its grid times (the real IPOPT at one
+    iteration, no exchange round, so nothing else adds any); patterns.warm_exchange=false passes none."""
+    from swingopt.stages.offline.messages import ExchangeFamily, ExchangeGrid
+    from swingopt.stages.patterns.solve import Start, cell_exchange
+
+    key_q, soles = keys
+    grid = ExchangeGrid([ExchangeFamily("sole", [0.123, 0.456], None, [])])
+    c = conf(*SMALL, "offline.max_iterations=1", "offline.refinements=0", "offline.progress=false",
+             f"patterns.warm_exchange={str(warm_exchange).lower()}")
+    start = Start(0, spline_message(problem(swing_model, keys, *SMALL), problem(swing_model, keys, *SMALL).warm_start(1.6)), grid)
+    exchange = cell_exchange(start, c.patterns)
+    assert (exchange is grid) is warm_exchange and cell_exchange(None, c.patterns) is None
+    result = solve_offline(swing_model, key_q, soles, c.offline, LOG, None, exchange)
+    refined = result.problem.refined.get("sole")
+    assert (None if refined is None else sorted(refined.tolist())) == ([0.123, 0.456] if warm_exchange else None)

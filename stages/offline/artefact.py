@@ -25,6 +25,7 @@ from swingopt.stages.offline.families.collision import Collision
 from swingopt.stages.offline.families.limits import JointVelocity
 from swingopt.stages.offline.problem import SwingProblem
 from swingopt.stages.offline.speed_bound import SpeedBound, speed_bound
+from swingopt.stages.offline.starts import exchange_message, problem_state
 
 PAPER = {"hit_time_s": 1.596, "peak_speed_m_s": 14.6, "speed_at_hit_m_s": 14.6}
 """The paper's reported figures (t_h [s], speeds [m/s]), written beside ours."""
@@ -171,6 +172,7 @@ def write_offline(out: ArtefactWriter, off, problem: SwingProblem, solution: Sol
     out.write(msg.SUPPORT_TOPIC, support, 0)
     out.write(msg.STARTS_TOPIC, starts if starts is not None else single_start(problem, solution, margins, off), 0)
     out.write(msg.COLLISION_PAIRS_TOPIC, collision_pairs_message(problem, off), 0)
+    out.write(msg.EXCHANGE_TOPIC, exchange_message(problem_state(problem)), 0)
     out.write("/robot/scene", scene_message(urdf, 0), 0)
     d, km = figs.dense, problem.km
     for i in range(0, len(d.t), max(1, int(round(off.sample_rate_hz / 50)))):

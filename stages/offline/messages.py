@@ -19,6 +19,7 @@ SUMMARY_TOPIC = "/offline/summary"
 SUPPORT_TOPIC = "/offline/support"
 STARTS_TOPIC = "/offline/starts"
 COLLISION_PAIRS_TOPIC = "/offline/collision_pairs"
+EXCHANGE_TOPIC = "/offline/exchange"
 
 
 @message("swingopt.BSpline")
@@ -179,6 +180,25 @@ class CollisionPairs:
     pooled: int = field(metadata=doc("candidate pairs left outside the NLP (checked on the dense grid only)"))
 
 
+@dataclass(frozen=True)
+class ExchangeFamily:
+    """What the exchange loop added to one constraint family."""
+
+    name: str = field(metadata=doc("the family (zmp, collision, contact_wrench, ...)"))
+    refined_times_s: list[float] = field(metadata=doc("grid times the dense check added to this family [s]"))
+    active_rows: list[int] | None = field(metadata=doc("the rows of a row-screened family held in the NLP (null: all)"))
+    joined_pairs: list[list[str]] = field(metadata=doc("[pair, source] of the pool pairs that joined Eq. 13 (collision; else empty)"))
+
+
+@message("swingopt.ExchangeGrid")
+@dataclass(frozen=True)
+class ExchangeGrid:
+    """The state the exchange loop left the problem in (stages/offline/starts.py ``problem_state``): a problem of a
+    neighbouring swing put in it starts with these rows (the pattern grid's warm cells: ``patterns.warm_exchange``)."""
+
+    families: list[ExchangeFamily]
+
+
 CHANNELS: dict[str, Any] = {SPLINE_TOPIC: BSplineMessage, SAMPLES_TOPIC: SwingSample, MARGINS_TOPIC: ConstraintMargins,
                             SOLVER_TOPIC: SolverLog, SUMMARY_TOPIC: OfflineSummary, SUPPORT_TOPIC: SupportPolygon,
-                            STARTS_TOPIC: StartsLog, COLLISION_PAIRS_TOPIC: CollisionPairs}
+                            STARTS_TOPIC: StartsLog, COLLISION_PAIRS_TOPIC: CollisionPairs, EXCHANGE_TOPIC: ExchangeGrid}

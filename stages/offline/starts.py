@@ -11,7 +11,8 @@
   coefficients moved by ``offline.start_sigma`` x (upper - lower) x N(0, 1) (seed
   ``offline.start_seed``); the root is left to the sole restoration.
 * Every start goes through the whole solve (main solve and exchange loop, :mod:`.exchange`) and the
-  dense check on a problem of its own; ``offline.start_jobs`` > 1 solves them in parallel processes
+  dense check on a problem of its own (put first in ``exchange``'s state where given: a neighbour's grid times, rows and
+  pairs, :func:`apply_state`); ``offline.start_jobs`` > 1 solves them in parallel processes
   (joblib). The kept swing is the verified one (every hard family passes) with the lowest objective;
   when none verifies, the lowest objective (the stage then fails on its margins). The spread goes
   into ``/offline/starts`` (:class:`~.messages.StartsLog`).
@@ -34,7 +35,7 @@ from swingopt.stages.offline.backends import get_backend
 from swingopt.stages.offline.exchange import Solution, solve_with_exchange
 from swingopt.stages.offline.families.collision import Collision
 from swingopt.stages.offline.families.contact import MarginFamily
-from swingopt.stages.offline.messages import BSplineMessage, FamilyMargin, StartRun, StartsLog
+from swingopt.stages.offline.messages import BSplineMessage, ExchangeFamily, ExchangeGrid, FamilyMargin, StartRun, StartsLog
 from swingopt.stages.offline.problem import SwingProblem, build_problem
 from swingopt.stages.offline.verify import verify
 
@@ -142,6 +143,22 @@ def problem_state(problem: SwingProblem) -> dict[str, Any]:
     return {"refined": {k: v.numpy().copy() for k, v in problem.refined.items()}, "rows": rows, "pairs": pairs}
 
 
+def exchange_message(state: dict[str, Any]) -> ExchangeGrid:
+    """:func:`problem_state` as ``/offline/exchange``'s message."""
+    names = sorted(set(state["refined"]) | {k for k, v in state["rows"].items() if v is not None}
+                   | {k for k, v in state["pairs"].items() if v})
+    return ExchangeGrid([ExchangeFamily(name, [float(t) for t in state["refined"].get(name, [])],
+                                        None if state["rows"].get(name) is None else [int(i) for i in state["rows"][name]],
+                                        [[str(n), str(src)] for n, src in state["pairs"].get(name, [])]) for name in names])
+
+
+def exchange_state(grid: ExchangeGrid) -> dict[str, Any]:
+    """The :func:`problem_state` that ``grid`` (:func:`exchange_message`) records."""
+    return {"refined": {f.name: np.asarray(f.refined_times_s, float) for f in grid.families if f.refined_times_s},
+            "rows": {f.name: None if f.active_rows is None else np.asarray(f.active_rows, int) for f in grid.families},
+            "pairs": {f.name: [(n, src) for n, src in f.joined_pairs] for f in grid.families if f.joined_pairs}}
+
+
 def apply_state(problem: SwingProblem, state: dict[str, Any]) -> None:
     """Put a fresh problem in the state :func:`problem_state` recorded."""
     for name, times in state["refined"].items():
@@ -154,10 +171,13 @@ def apply_state(problem: SwingProblem, state: dict[str, Any]) -> None:
 
 
 def solve_start(model: SwingModel, key_poses: np.ndarray, soles: dict[str, SolePose], off, x_raw: np.ndarray, index: int,
-                log: logging.Logger) -> StartResult:
-    """One start on a problem of its own: the families' start, the solves, the dense check."""
+                log: logging.Logger, exchange: ExchangeGrid | None = None) -> StartResult:
+    """One start on a problem of its own (in ``exchange``'s state where given): the families' start, the solves, the
+    dense check."""
     torch.set_num_threads(1)  # joblib workers: one thread each (docs/solver_choice.md, "Threads")
     problem = build_problem(model, key_poses, soles, off)
+    if exchange is not None:
+        apply_state(problem, exchange_state(exchange))
     t0 = time.perf_counter()
     solution = solve_with_exchange(problem, off, log, get_backend(off.solver), get_backend(off.refine_solver), x0=x_raw)
     wall = time.perf_counter() - t0
@@ -168,7 +188,7 @@ def solve_start(model: SwingModel, key_poses: np.ndarray, soles: dict[str, SoleP
 
 
 def solve_offline(model: SwingModel, key_poses: np.ndarray, soles: dict[str, SolePose], off, log: logging.Logger,
-                  start: BSplineMessage | None = None) -> OfflineResult:
+                  start: BSplineMessage | None = None, exchange: ExchangeGrid | None = None) -> OfflineResult:
     """The offline swing of ``off`` from every start, the best verified one kept (module docstring).
 
     Args:
@@ -178,6 +198,8 @@ def solve_offline(model: SwingModel, key_poses: np.ndarray, soles: dict[str, Sol
         off: the ``offline`` config group.
         log: where progress goes.
         start: a solved swing to start from (a neighbour: :func:`spline_start`); None: the minimum-jerk start.
+        exchange: the state a neighbour's exchange loop ended in (its ``/offline/exchange``): every start's problem
+            begins with those grid times, rows and pairs; None: the problem as built.
 
     Returns:
         The kept swing, its problem and dense check, and the spread of the starts.
@@ -189,10 +211,10 @@ def solve_offline(model: SwingModel, key_poses: np.ndarray, soles: dict[str, Sol
         log.info("offline: %d starts in %d parallel processes", len(raw), off.start_jobs)
         worker_log = logging.getLogger("swingopt.offline.start")
         done = Parallel(n_jobs=min(off.start_jobs, len(raw)), return_as="generator_unordered")(
-            delayed(solve_start)(model, key_poses, soles, replace(off, progress=False), x, k, worker_log)  # one bar per start: none
+            delayed(solve_start)(model, key_poses, soles, replace(off, progress=False), x, k, worker_log, exchange)  # no bar per start
             for k, x in enumerate(raw))
     else:
-        done = (solve_start(model, key_poses, soles, off, x, k, log) for k, x in enumerate(raw))
+        done = (solve_start(model, key_poses, soles, off, x, k, log, exchange) for k, x in enumerate(raw))
     results: list[StartResult] = []
     for r in done:  # as each start finishes: the progress of a multi-start (its workers' own logs stay in them)
         results.append(r)

@@ -10,11 +10,13 @@ import torch
 from swingopt.pipeline.artefacts import Artefact
 from swingopt.robots.loader import SwingModel, build_swing_model
 from swingopt.stages.offline.messages import (
+    EXCHANGE_TOPIC,
     MARGINS_TOPIC,
     SOLVER_TOPIC,
     SPLINE_TOPIC,
     BSplineMessage,
     ConstraintMargins,
+    ExchangeGrid,
     FamilyMargin,
     SolverLog,
     SolverRun,
@@ -53,6 +55,7 @@ class BaseSwing:
         runs: its solves; warnings: those that reported no success.
         hit: its racket at t_h (r_0, n_0: the grid's origin and normal).
         preset: the offline preset it was made with (its provenance's ``offline.preset``).
+        exchange: the state its exchange loop ended in (``/offline/exchange``; None where the artefact has none).
     """
 
     urdf: str
@@ -62,6 +65,7 @@ class BaseSwing:
     warnings: list[str]
     hit: HitFigures
     preset: str
+    exchange: ExchangeGrid | None = None
 
 
 def read_base(art: Artefact, robot_conf) -> tuple[SwingModel, BaseSwing]:
@@ -81,4 +85,5 @@ def read_base(art: Artefact, robot_conf) -> tuple[SwingModel, BaseSwing]:
         [] if solver is None else list(solver.warnings),
         hit_figures(sm, spline),
         str(preset),
+        art.read_first(EXCHANGE_TOPIC, ExchangeGrid) if EXCHANGE_TOPIC in art.channels else None,
     )

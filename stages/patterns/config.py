@@ -38,6 +38,10 @@ class PatternsConf:
         "a warm-started cell's solves screen the collision rows at their start too (offline.collision_screen_start true for "
         "the cell: the neighbour's swing is near this cell's optimum); false: offline.collision_screen_start as configured"
     )
+    warm_exchange: bool = flag(
+        "a warm-started cell's problem starts in the state its neighbour's exchange loop ended in (the grid times, rows and "
+        "pairs it added); false: the problem as built, the exchange finds them again"
+    )
     max_failed_rounds: int | None = integer(
         ge=1, le=100, nullable=True,
         doc="a cell's exchange ends after this many re-solves in a row without success (offline.max_failed_rounds for the cells; "

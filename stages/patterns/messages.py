@@ -14,7 +14,7 @@ from typing import Any
 
 from swingopt.pipeline.messages import doc, message
 from swingopt.stages.keypose.messages import SupportPolygon
-from swingopt.stages.offline.messages import BSplineMessage, FamilyMargin, SolverRun
+from swingopt.stages.offline.messages import BSplineMessage, ExchangeGrid, FamilyMargin, SolverRun
 from swingopt.stages.validate.messages import Verdict
 
 GRID_TOPIC = "/patterns/grid"
@@ -108,6 +108,8 @@ class Pattern:
     solve_time_s: float = field(metadata=doc("wall time of IK, problem build, solves and the dense check [s]"))
     solver_runs: list[SolverRun]
     solver_warnings: list[str]
+    exchange: ExchangeGrid | None = field(metadata=doc("the state its exchange loop ended in (a warm neighbour starts in it; null: "
+                                                       "none known: not solved, or a base swing without /offline/exchange)"))
     validation: PatternValidation | None
 
 

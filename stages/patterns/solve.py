@@ -10,12 +10,14 @@ same for every cell and a neighbour's swing is a valid start. :func:`solve_cell`
 * cold: the minimum-jerk start and ``offline.solver`` for the main solve (as the offline stage);
 * warm: the neighbour's swing as the first start (:func:`~swingopt.stages.offline.starts.spline_start`: projected onto
   this problem's Eq. 10 ends and moved onto this cell's hitting key pose by the least-jerk change; then each family's
-  start, the soles restored onto the floor) and ``patterns.warm_solver`` for the main solve (IPOPT by default: on a
-  +5 cm neighbour of paper_cwc SNOPT's main solve hit its iteration limit, docs/solver_choice.md); the exchange loop
-  with ``offline.refine_solver``. With ``patterns.warm_collision_screen`` (default) a warm cell's solves from its start
-  screen the collision rows there too (``offline.collision_screen_start`` true for the cell): paper_cwc holds every
-  collision row in its solves from the minimum-jerk start, whose arms are decimetres from the optimum's, but a
-  neighbour's swing is centimetres from this cell's optimum (measured: :func:`cell_settings`).
+  start, the soles restored onto the floor), its problem in the state the neighbour's exchange loop ended in
+  (``patterns.warm_exchange``: the grid times, rows and pairs it added, so the cell need not find them again), and
+  ``patterns.warm_solver`` for the main solve (IPOPT by default: on a +5 cm neighbour of paper_cwc SNOPT's main solve
+  hit its iteration limit, docs/solver_choice.md); the exchange loop with ``offline.refine_solver``. With
+  ``patterns.warm_collision_screen`` (default) a warm cell's solves from its start screen the collision rows there too
+  (``offline.collision_screen_start`` true for the cell): paper_cwc holds every collision row in its solves from the
+  minimum-jerk start, whose arms are decimetres from the optimum's, but a neighbour's swing is centimetres from this
+  cell's optimum (measured: :func:`cell_settings`).
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ import numpy as np
 
 from swingopt.stages.offline.artefact import spline_message
 from swingopt.stages.offline.exchange import Solution
-from swingopt.stages.offline.messages import BSplineMessage, FamilyMargin, StartsLog
+from swingopt.stages.offline.messages import BSplineMessage, ExchangeGrid, FamilyMargin, StartsLog
 from swingopt.stages.offline.problem import SwingProblem, build_problem
 from swingopt.stages.offline.stage import OfflineInputs, accept, check_feasible
 from swingopt.stages.offline.starts import solve_offline
@@ -41,10 +43,12 @@ class Start:
     Attributes:
         index: the cell whose swing it is.
         spline: its swing.
+        exchange: the state its exchange loop ended in (the grid times, rows and pairs it added; None: unknown).
     """
 
     index: int
     spline: BSplineMessage
+    exchange: ExchangeGrid | None = None
 
 
 @dataclass(frozen=True)
@@ -86,6 +90,16 @@ def cell_settings(off, patterns, warm: bool):
     return replace(cell, solver=patterns.warm_solver, collision_screen_start=screen)
 
 
+def cell_exchange(start: Start | None, patterns) -> ExchangeGrid | None:
+    """The exchange state a cell's problem starts in: its neighbour's with ``patterns.warm_exchange`` (None: cold, the
+    option off, or a neighbour without one).
+
+    Measured (2026-12-25, the +0.05 m x neighbour of paper_cwc's 14.43 m/s swing, from its swing and the state of the centre
+    solved from that swing, the two side by side beside a 2-job grid, validation off): 597 -> 414 IPOPT iterations
+    (5 -> 3 exchange rounds), 208 -> 154 s, 13.57 -> 13.61 m/s."""
+    return start.exchange if start is not None and patterns.warm_exchange else None
+
+
 def solve_cell(inputs: OfflineInputs, hit_pose: np.ndarray, off, start: Start | None, patterns, log: logging.Logger) -> CellSolve:
     """The verified optimal swing through ``hit_pose`` (n_dof,), cold (``start`` None) or from ``start`` (module docstring),
     with :func:`cell_settings` (``patterns``: the ``patterns`` config group).
@@ -98,7 +112,8 @@ def solve_cell(inputs: OfflineInputs, hit_pose: np.ndarray, off, start: Start | 
     key_poses[1] = hit_pose
     check_feasible(build_problem(inputs.model, key_poses, inputs.soles, off))
     settings = cell_settings(off, patterns, warm=start is not None)
-    result = solve_offline(inputs.model, key_poses, inputs.soles, settings, log, None if start is None else start.spline)
+    exchange = cell_exchange(start, patterns)
+    result = solve_offline(inputs.model, key_poses, inputs.soles, settings, log, None if start is None else start.spline, exchange)
     log.info("patterns: verification on a %.0f Hz grid\n%s", off.verify_rate_hz, margin_table(result.margins))
     accept(result.solution, result.margins, off.verify_rate_hz, log)
     return CellSolve(result.problem, result.solution, list(result.margins), result.starts)

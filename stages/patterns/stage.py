@@ -127,7 +127,7 @@ def solve_grid(
                     done = replace(done, index=i, ix=ix, iz=iz, start_from=None if done.start_from is None else nearest)
                     patterns[i] = done
                     if done.spline is not None:
-                        starts[i] = Start(i, done.spline)
+                        starts[i] = Start(i, done.spline, done.exchange)
                     _log_cell(log, done, " (finished by an earlier run: patterns.cells/)")
                     bar.update(1)
                     continue
