@@ -12,8 +12,10 @@ warm_solver: casadi_ipopt   # backend of a warm-started main solve (measured 202
                             # to 14.50 m/s, SNOPT 219 s to 14.47: its main solve hit the iteration limit; docs/solver_choice.md)
 warm_collision_screen: true  # a warm cell screens its collision rows at its start (its neighbour's swing) too: measured on a +x
                             # neighbour of paper_cwc, 249 -> 180 s, the same optimum (stages/patterns/solve.py cell_settings)
-warm_exchange: true         # ... and starts with the grid times, rows and pairs its neighbour's exchange loop added: the +x
-                            # neighbour of paper_cwc side by side 208 -> 154 s, 13.57 -> 13.61 m/s (597 -> 414 iterations)
+warm_exchange: false        # true: a warm cell starts with the grid times, rows and pairs its neighbour's exchange loop added. Measured
+                            # 2026-12-25: the +x neighbour alone 597 -> 414 iterations, 208 -> 154 s; but on a 3 x 3 grid (with
+                            # stall_iterations 30) one cell 878 -> 427, one 595 -> 1228 (the racket through the left hand, a restart:
+                            # 13.68 -> 12.81 m/s), one failed (8 rounds, 3.3 mm): not the default (stages/patterns/solve.py cell_exchange)
 max_failed_rounds: 3        # a cell's exchange ends after 3 re-solves in a row at no success (the dense check decides): on the 5 x 5 grid
                             # of 2026-12-25 two failing cells ran 3 and 7 such rounds (1167 s, 1280 s); paper_cwc once came back after 2
 stall_iterations: 30        # a cell's IPOPT solves end at their best feasible iterate once the objective stayed within

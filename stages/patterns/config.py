@@ -40,7 +40,7 @@ class PatternsConf:
     )
     warm_exchange: bool = flag(
         "a warm-started cell's problem starts in the state its neighbour's exchange loop ended in (the grid times, rows and "
-        "pairs it added); false: the problem as built, the exchange finds them again"
+        "pairs it added); false (default): the problem as built, the exchange finds them again"
     )
     max_failed_rounds: int | None = integer(
         ge=1, le=100, nullable=True,

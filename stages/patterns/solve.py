@@ -10,8 +10,8 @@ same for every cell and a neighbour's swing is a valid start. :func:`solve_cell`
 * cold: the minimum-jerk start and ``offline.solver`` for the main solve (as the offline stage);
 * warm: the neighbour's swing as the first start (:func:`~swingopt.stages.offline.starts.spline_start`: projected onto
   this problem's Eq. 10 ends and moved onto this cell's hitting key pose by the least-jerk change; then each family's
-  start, the soles restored onto the floor), its problem in the state the neighbour's exchange loop ended in
-  (``patterns.warm_exchange``: the grid times, rows and pairs it added, so the cell need not find them again), and
+  start, the soles restored onto the floor), with ``patterns.warm_exchange`` (default off: :func:`cell_exchange`) its
+  problem in the state the neighbour's exchange loop ended in (the grid times, rows and pairs it added), and
   ``patterns.warm_solver`` for the main solve (IPOPT by default: on a +5 cm neighbour of paper_cwc SNOPT's main solve
   hit its iteration limit, docs/solver_choice.md); the exchange loop with ``offline.refine_solver``. With
   ``patterns.warm_collision_screen`` (default) a warm cell's solves from its start screen the collision rows there too
@@ -96,7 +96,11 @@ def cell_exchange(start: Start | None, patterns) -> ExchangeGrid | None:
 
     Measured (2026-12-25, the +0.05 m x neighbour of paper_cwc's 14.43 m/s swing, from its swing and the state of the centre
     solved from that swing, the two side by side beside a 2-job grid, validation off): 597 -> 414 IPOPT iterations
-    (5 -> 3 exchange rounds), 208 -> 154 s, 13.57 -> 13.61 m/s."""
+    (5 -> 3 exchange rounds), 208 -> 154 s, 13.57 -> 13.61 m/s. On the 3 x 3 grid from the offline stage's own state
+    (RUN/g3n, with ``stall_iterations`` 30) against the same cells of the 5 x 5 grid without either (RUN/g5i): (-0.05, 0)
+    878 -> 427 iterations at the same 14.67 m/s, (+0.05, 0) 595 -> 1228 (its main solve took the racket through the left
+    hand, pairs outside the NLP: a restart from the start swing, 13.68 -> 12.81 m/s), (0, -0.17) success -> failed (8
+    rounds, 3.3 mm left): the state changes each cell's path, not always for the better, so it is off by default."""
     return start.exchange if start is not None and patterns.warm_exchange else None
 
 
