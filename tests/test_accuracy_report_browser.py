@@ -63,3 +63,15 @@ def test_accuracy_report_renders_every_plot_first_on_the_page(run, tmp_path: Pat
     assert body and 'data-status="ok"' in body.group(0), body.group(0) if body else dom[:500]
     assert f'data-plots="{n_figures}"' in body.group(0)
     assert _rendered_plots(dom) == n_figures
+
+
+def test_every_figure_of_the_accuracy_grid_fits_its_column(run, tmp_path: Path) -> None:
+    """The figures are drawn as the page parses: each must take one column of the grid (the same width for all), not
+    the whole width it had while it stood alone in the grid (auto-fit: the first figure 1126 px wide, its second panel
+    under the next figure, measured on the 5 x 5 library's report)."""
+    _, report, _ = run
+    dom = _run_chromium(tmp_path, "--window-size=1400,1800", "--dump-dom", report.resolve().as_uri()).stdout
+    grid = dom[dom.index('class="accuracy-grid"') :]
+    widths = [int(w) for w in re.findall(r'<div class="plot-container plotly".*?<svg class="main-svg"[^>]*?width="(\d+)"', grid, re.S)]
+    widths = widths[:5]  # the grid's five figures (the per-stage sections follow)
+    assert len(widths) == 5 and len(set(widths)) == 1 and widths[0] < 800, widths

@@ -65,7 +65,9 @@ METHOD_COLORS = {"paper": "#1f77b4", "balance": "#d62728"}
 STATUS_CODE = {"success": 0, "not_validated": 1, "validate_failed": 2, "solve_failed": 3, "infeasible": 3, "ik_failed": 4}
 """Map colour of each pattern status (0 green .. 4 dark red)."""
 STATUS_COLORS = [[0.0, "#2ca02c"], [0.25, "#98df8a"], [0.5, "#ffbf00"], [0.75, "#d62728"], [1.0, "#7f0000"]]
-GRID_STYLE = "display:grid;grid-template-columns:repeat(auto-fit,minmax(460px,1fr));gap:6px;"
+GRID_STYLE = "display:grid;grid-template-columns:repeat(auto-fill,minmax(460px,1fr));gap:6px;"
+"""auto-fill, not auto-fit: each figure is drawn as the page parses, and with auto-fit the first one, then alone in the
+grid, took the whole width (1126 px, its second panel under the next figure), never resized as the others came."""
 FIGURE_HEIGHT = 330
 
 
@@ -331,7 +333,7 @@ def surface_figure(
     """Success rate over the prediction error (e_x, e_z) of the box set, one panel per method, with the paper's box and
     the measured one."""
     names = [m.method for m in methods]
-    fig = make_subplots(rows=1, cols=max(1, len(names)), subplot_titles=[f"{n}: success over e (box set)" for n in names] or [""])
+    fig = make_subplots(rows=1, cols=max(1, len(names)), subplot_titles=list(names) or [""])
     box = [r for r in runs if r.set == "box"]
     span = np.max(np.abs([r.error_m for r in box]), axis=0) if box else np.array(paper_cell_m, float)
     edges = [np.linspace(-s, s, bins + 1) for s in span]
@@ -363,8 +365,9 @@ def surface_figure(
         if measured is not None and measured.half_width_m is not None:
             fig.add_trace(_box_trace(measured.half_width_m, f"{m.method}: >= target", METHOD_COLORS.get(m.method, "#333"), "solid"), 1, c)
         fig.update_xaxes(title_text="e_x [m]", row=1, col=c)
-        fig.update_yaxes(title_text="e_z [m]", row=1, col=c)
-    fig.update_layout(template=TEMPLATE, height=FIGURE_HEIGHT + 30, margin={"t": 50, "b": 40}, showlegend=False)
+        fig.update_yaxes(title_text="e_z [m]" if c == 1 else None, row=1, col=c)  # one title: a second sat on the first panel
+    fig.update_layout(template=TEMPLATE, height=FIGURE_HEIGHT + 30, margin={"t": 70, "b": 40}, showlegend=False,
+                      title={"text": "success over the error e (box set; dashed: the paper's cell)", "font": {"size": 13}})
     return fig
 
 
@@ -389,17 +392,18 @@ def _rate_trace(bins_: Sequence[Bin], name: str, color: str | None, x_of=lambda 
 
 def versus_figure(methods: Sequence[MethodAccuracy], paper_cell_m: Sequence[float], target: float) -> go.Figure:
     """Success against |e_x| and against |e_z| (one-axis sets), each method with its Wilson intervals."""
-    fig = make_subplots(rows=1, cols=2, subplot_titles=("success against |e_x| (x set)", "success against |e_z| (z set)"))
+    fig = make_subplots(rows=1, cols=2, subplot_titles=("x set", "z set"))
     for m in methods:
         color = METHOD_COLORS.get(m.method)
         fig.add_trace(_rate_trace(m.versus_x, m.method, color), 1, 1)
-        fig.add_trace(_rate_trace(m.versus_z, m.method, color), 1, 2)
+        fig.add_trace(_rate_trace(m.versus_z, m.method, color).update(showlegend=False), 1, 2)  # one legend entry per method
     for c, half in ((1, 0.5 * paper_cell_m[0]), (2, 0.5 * paper_cell_m[1])):
         fig.add_vline(x=half, line={"color": "#000", "dash": "dash"}, row=1, col=c)
         fig.add_hline(y=target, line={"color": "#7f7f7f", "dash": "dot"}, row=1, col=c)
-        fig.update_xaxes(title_text=f"|e_{'xz'[c - 1]}| [m] (dashed: the paper's half cell)", row=1, col=c)
+        fig.update_xaxes(title_text=f"|e_{'xz'[c - 1]}| [m]", row=1, col=c)
     fig.update_yaxes(title_text="success rate", range=[-0.02, 1.02], row=1, col=1)
-    fig.update_layout(template=TEMPLATE, height=FIGURE_HEIGHT, margin={"t": 50, "b": 40}, legend={"orientation": "h", "y": -0.25})
+    fig.update_layout(template=TEMPLATE, height=FIGURE_HEIGHT, margin={"t": 70, "b": 40}, legend={"orientation": "h", "y": -0.25},
+                      title={"text": "success against |e| per axis (dashed: half the paper's cell)", "font": {"size": 13}})
     return fig
 
 
