@@ -22,7 +22,7 @@ import numpy as np
 from swingopt.pipeline.errors import InfeasibleError, SolverError
 from swingopt.pipeline.stage import StageContext
 from swingopt.pipeline.threads import set_threads
-from swingopt.stages.offline.messages import BSplineMessage, ExchangeGrid, FamilyMargin, SolverRun
+from swingopt.stages.offline.messages import BSplineMessage, FamilyMargin, SolverRun
 from swingopt.stages.offline.stage import load_inputs
 from swingopt.stages.offline.starts import exchange_message, problem_state
 from swingopt.stages.patterns.base import BaseSwing, hit_figures
@@ -53,7 +53,6 @@ class SolvedSwing:
     warnings: list[str]
     source: str
     start: Start
-    exchange: ExchangeGrid | None = None
 
 
 def _pattern(
@@ -104,7 +103,7 @@ def _pattern(
         solve_time_s=time.perf_counter() - t0,
         solver_runs=[] if swing is None else swing.runs,
         solver_warnings=[] if swing is None else swing.warnings,
-        exchange=None if swing is None else swing.exchange,
+        exchange=None if swing is None else swing.start.exchange,
         validation=validation,
     )
 
@@ -119,15 +118,14 @@ def _solved(inputs, hp: HitPose, conf, index: int, start: Start | None) -> Solve
     spline = cs.spline
     exchange = exchange_message(problem_state(cs.problem))
     return SolvedSwing(
-        spline, list(cs.margins), runs, list(cs.solution.warnings), "cold" if start is None else "warm", Start(index, spline, exchange),
-        exchange,
+        spline, list(cs.margins), runs, list(cs.solution.warnings), "cold" if start is None else "warm", Start(index, spline, exchange)
     )
 
 
 def _from_base(base: BaseSwing, index: int) -> SolvedSwing:
     """The base swing as the centre cell's."""
     return SolvedSwing(base.spline, list(base.margins), list(base.runs), list(base.warnings), "offline",
-                       Start(index, base.spline, base.exchange), base.exchange)
+                       Start(index, base.spline, base.exchange))
 
 
 def run_cell(
