@@ -142,6 +142,25 @@ def test_runs_are_identical_bit_for_bit(gentle):
     assert json.dumps(to_json(a.summary), sort_keys=True) == json.dumps(to_json(b.summary), sort_keys=True)
 
 
+def test_a_delayed_run_starts_under_the_standing_command(gentle):
+    """The commands an actuation delay holds back at the start are the standing command (the robot stands under
+    control before the run), so the first delay_s of a 10 ms run moves the robot as the first step's command does:
+    the joints' largest drift over those 10 steps matches the undelayed run's (1.28 mrad both, measured on this plan;
+    zeros in the queue instead let it sag: 2.39 mrad)."""
+    sm, ref = gentle
+    drift = {}
+    for delay in (0.0, 0.01):
+        seen: list[np.ndarray] = []
+
+        def hook(m, live, seen=seen):
+            if m.step <= 10:
+                seen.append(m.q_joints.copy())
+
+        simulate(sm, ref, run_spec(settle_s=0.05, hold_s=0.0, stop_on_failure=True, delay_s=delay), hook)
+        drift[delay] = float(np.abs(np.array(seen) - seen[0]).max())
+    assert drift[0.01] < 1.2 * drift[0.0] + 1e-6, drift
+
+
 def test_the_small_swing_is_judged_to_slip(small, nominal):
     """The swing asks the soles for more yaw moment than friction gives: the left sole, nearly unloaded, slides."""
     sm, ref = small

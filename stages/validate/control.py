@@ -59,7 +59,11 @@ class ControlLoop:
         self.stab = Stabiliser(spec.stabiliser, ref, world.polygon.hull, km.n_joints, dt)
         self.monitor = Monitor(spec.limits, world.polygon.hull, world.sim.effort, km.limits.velocity, list(km.joint_names), dt)
         self.rec = Recorder()
-        self.pending: deque = deque([np.zeros(km.n_joints)] * int(round(spec.delay_s / dt)))
+        # the commands sent before the run starts: the standing command (the initial pose's feed-forward torques, the PD at
+        # zero error), as for a robot already standing under control (zeros let the robot sag for the first delay_s:
+        # at 5 ms that run ended in a slip at 2.93 s of the paper_cwc swing, standing on the command: a success)
+        hold = ref.tau_ff[0] if spec.feedforward else np.zeros(km.n_joints)
+        self.pending: deque = deque([hold.copy() for _ in range(int(round(spec.delay_s / dt)))])
         self.n_settle = int(round(spec.settle_s / dt))
         self.n_swing = len(ref.t)
         self.n_total = self.n_settle + self.n_swing + int(round(spec.hold_s / dt))

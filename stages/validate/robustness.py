@@ -4,7 +4,8 @@ One run per value of ``validate.robustness`` (the rest of the run as configured)
 
 * ``mass``: every link mass and inertia scaled (the controller keeps the plan's model);
 * ``friction``: floor friction mu;
-* ``delay``: actuation delay (the torque computed at step k acts at step k + d);
+* ``delay``: actuation delay (the torque computed at step k acts at step k + d; the first d steps act the standing
+  command, the initial pose's feed-forward torques, as for a robot already standing under control);
 * ``push``: a lateral (+y, world) force on the root link for ``push_duration_s`` from t_h.
 """
 
