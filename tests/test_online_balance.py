@@ -146,7 +146,7 @@ def test_a_plan_below_the_speed_floor_is_brought_back_to_it(ctx, monkeypatch):
 
 def test_a_screened_out_row_that_the_step_violates_is_brought_back(ctx, monkeypatch):
     plan = ctx.plan
-    goal = Target(plan.hit_position + np.array([0.0, 0.0, -0.1]), plan.hit_normal)
+    goal = Target(plan.hit_position + np.array([0.0, 0.0, -0.08]), plan.hit_normal)
     monkeypatch.setattr(balance, "WORKING_SET", False)
     monkeypatch.setattr(balance, "SCREEN", {})  # every row above its threshold (0): the first QP holds none that have slack
     mod = _fresh(ctx)
@@ -198,7 +198,7 @@ class _Recorder:
 def test_clarabel_direct_and_cvxpy_give_the_same_step(ctx):
     mod, plan = _fresh(ctx), ctx.plan
     mod.qp = _Recorder()
-    mod.update(0.9, Target(plan.hit_position + np.array([0.0, 0.0, -0.1]), plan.hit_normal))
+    mod.update(0.9, Target(plan.hit_position + np.array([0.0, 0.0, -0.08]), plan.hit_normal))
     assert len(mod.qp.seen) >= 2
     peer = CvxpyQP(row_budget=64)
     for qp, out in mod.qp.seen:
@@ -209,7 +209,7 @@ def test_clarabel_direct_and_cvxpy_give_the_same_step(ctx):
         # to 1.1e-6 on the bound-active coordinates); the equality and bound checks below are the tight ones
         assert np.abs(out.y - other.y).max() < 1e-5 * max(1.0, np.abs(out.y).max())
         assert np.abs(qp.eq_matrix @ out.y - qp.eq_rhs).max() < 1e-9
-        assert (qp.ineq_matrix @ out.y >= qp.ineq_rhs - 1e-9).all() and (np.abs(out.y) <= qp.radius + 1e-9).all()
+        assert (qp.ineq_matrix @ out.y >= qp.ineq_rhs - 1e-9).all() and (np.abs(qp.trust_matrix() @ out.y) <= qp.half_widths() + 1e-9).all()
 
 
 def test_daqp_warm_or_cold_gives_clarabels_step(ctx):
@@ -219,7 +219,7 @@ def test_daqp_warm_or_cold_gives_clarabels_step(ctx):
     other row), and its equalities hold to 1e-9."""
     mod, plan = _fresh(ctx), ctx.plan
     mod.qp = _Recorder(DaqpQP())
-    mod.update(0.9, Target(plan.hit_position + np.array([0.0, 0.0, -0.1]), plan.hit_normal))
+    mod.update(0.9, Target(plan.hit_position + np.array([0.0, 0.0, -0.08]), plan.hit_normal))
     binding = 0
     for qp, out in mod.qp.seen:
         peer = ClarabelQP().solve(qp)
@@ -236,7 +236,8 @@ def test_daqp_warm_or_cold_gives_clarabels_step(ctx):
             assert got.status == "optimal" and got.y is not None
             assert np.abs(got.y - out.y).max() < 1e-9 * scale
             assert np.abs(qp.eq_matrix @ got.y - qp.eq_rhs).max() < 1e-9
-            assert (qp.ineq_matrix @ got.y >= qp.ineq_rhs - 1e-9).all() and (np.abs(got.y) <= qp.radius + 1e-9).all()
+            assert (qp.ineq_matrix @ got.y >= qp.ineq_rhs - 1e-9).all()
+            assert (np.abs(qp.trust_matrix() @ got.y) <= qp.half_widths() + 1e-9).all()
     assert binding > 0  # some rows bind, so the hint matters
 
 
@@ -267,7 +268,45 @@ def test_daqp_on_the_penalty_qp_gives_clarabels_step(ctx):
         residual = qp.eq_rhs - qp.eq_matrix @ out.y
         assert np.abs(residual).max() > 1e-6  # the task is not met: the penalty is what the step trades against
         assert np.allclose(out.dual[:len(qp.eq_rhs)], qp.penalty * residual, rtol=1e-12, atol=0.0)
-        assert (qp.ineq_matrix @ out.y >= qp.ineq_rhs - 1e-9).all() and (np.abs(out.y) <= qp.radius + 1e-9).all()
+        assert (qp.ineq_matrix @ out.y >= qp.ineq_rhs - 1e-9).all() and (np.abs(qp.trust_matrix() @ out.y) <= qp.half_widths() + 1e-9).all()
+
+
+def test_the_trust_region_is_a_box_on_r_y_in_every_backend():
+    """-radius_i <= (R y)_i <= radius_i with H = R^T R (block by block, R upper triangular): on a random QP whose
+    blocks are far from orthonormal and whose unconstrained optimum lies outside the box, DAQP (simple bounds in its
+    whitened coordinates), Clarabel and cvxpy give the same step (to 1e-6), every bound holds and some bind; the box
+    on y itself (the old trust region) is a different QP (its optimum differs by far more than that); the penalty
+    form, folded into H, keeps the original's R."""
+    rng = np.random.default_rng(7)
+    b, f = 3, 4
+    blocks = []
+    for _ in range(b):
+        m = rng.normal(size=(f, f))
+        blocks.append(m.T @ m + 0.5 * np.eye(f))
+    hessian = np.zeros((b * f, b * f))
+    for i, blk in enumerate(blocks):
+        hessian[i * f:(i + 1) * f, i * f:(i + 1) * f] = blk
+    n = b * f
+    root_blocks = np.stack([np.linalg.inv(np.linalg.cholesky(blk).T) for blk in blocks])
+    radius = np.repeat([0.3, 0.5, 0.8], f)
+    qp = QPData(hessian, -20.0 * rng.normal(size=n), rng.normal(size=(2, n)), rng.normal(size=2), rng.normal(size=(3, n)),
+                -np.ones(3), radius, root_blocks=root_blocks)
+    r = qp.trust_matrix()
+    assert np.allclose(r.T @ r, hessian, atol=1e-10) and np.allclose(np.tril(r, -1), 0.0)
+    steps = [backend.solve(qp) for backend in (DaqpQP(), ClarabelQP(), CvxpyQP(row_budget=8))]
+    assert all(s.status == "optimal" and s.y is not None for s in steps)
+    for s in steps:
+        assert np.abs(s.y - steps[0].y).max() < 1e-6
+        assert (np.abs(r @ s.y) <= radius + 1e-8).all() and np.abs(qp.eq_matrix @ s.y - qp.eq_rhs).max() < 1e-7
+    assert (np.abs(np.abs(r @ steps[0].y) - radius) < 1e-9).sum() >= 2  # the box binds
+    plain = ClarabelQP().solve(replace(qp, trust=np.eye(n)))
+    assert plain.y is not None and np.abs(plain.y - steps[0].y).max() > 1e-3
+    soft = replace(qp, penalty=np.full(2, 1e2))
+    folded = soft.folded()
+    assert np.allclose(folded.trust_matrix(), r)
+    a, c = DaqpQP().solve(soft), ClarabelQP().solve(soft)
+    assert a.y is not None and c.y is not None and np.abs(a.y - c.y).max() < 1e-5
+    assert (np.abs(r @ a.y) <= radius + 1e-8).all()
 
 
 def test_the_speed_gradient_matches_central_differences(ctx):
@@ -381,3 +420,4 @@ def test_a_plan_without_per_sample_families_is_modified_on_the_limit_rows_alone(
     res = mod.update(0.9, Target(ctx.plan.hit_position + np.array([0.0, 0.0, -0.02]), ctx.plan.hit_normal))
     assert res.status == "applied" and res.qp_status == "optimal"
     assert np.linalg.norm(res.planned.position - (ctx.plan.hit_position + np.array([0.0, 0.0, -0.02]))) < 1e-3
+

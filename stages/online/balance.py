@@ -31,7 +31,10 @@ Each update at t_c, for the target (r, n):
 4. the QP (:mod:`.balance_qp`, DAQP by default: :data:`QP_BACKEND`):
    min sum_j w_j |S (P_j + Delta P_j - P_j^0)|^2 (the whole modification of
    the control points active from t_c on, from the offline plan P^0: the plan stays near its linearisation;
-   w_j: :data:`GROUP_WEIGHTS`), plus :data:`REGULARISATION` |y|^2, inside the trust region |y_i| <= :data:`TRUST_REGION`.
+   w_j: :data:`GROUP_WEIGHTS`), plus :data:`REGULARISATION` |y|^2, inside the trust region |(R_j y_j)_i| <=
+   :data:`TRUST_REGION` (R_j^T R_j the DoF's unweighted block of the objective: a box on the change of the control
+   points active from t_c on, in its own orthonormal coordinates; R_j = I where all of the DoF's free points are
+   active, so there the box is |y_i| <= TRUST_REGION; DAQP holds it as simple bounds, :mod:`.balance_qp`).
    When the task rows cannot be met, the QP with them as a penalty (:data:`TASK_PENALTY`) gives the closest step the
    constraints allow (``applied`` with qp_status ``partial``);
 5. Delta P = N K y is added to the plan.
@@ -84,7 +87,7 @@ SPEED_FLOOR = 0.97
 CUMULATIVE = True
 """The objective measures the whole modification from the offline plan (True) or this update's change (False)."""
 TRUST_REGION = 0.25
-"""|y_i| per update [rad]."""
+"""|(R_j y_j)_i| per update [rad] (see the module docstring)."""
 REGULARISATION = 1e-6
 """Weight of ||y||^2 (the control points before t_c, free otherwise)."""
 MAX_ROUNDS = 16
@@ -198,6 +201,8 @@ class UpdateBasis:
             control points active from t_c on.
         hessian_inverse: its inverse (block by block).
         root_blocks: (n_cols, f, f) R_j^-1 of each DoF's block R_j^T R_j of the Hessian (:attr:`QPData.root_blocks`).
+        trust_radius: (n_cols f,) the trust region's half width on each (R y)_i of the Hessian's R: TRUST_REGION
+            sqrt(w_j) (the box on the unweighted block's coordinates).
         hit: (2, f) the rows of Delta theta(t_h), Delta theta'(t_h) of one DoF.
         pull: (n_cols f, n_cols n_free) the objective's linear term per unit of vec(Z - Z_0): weight_j (N K)^T S N.
         rows: the candidate rows.
@@ -210,6 +215,7 @@ class UpdateBasis:
     hessian: np.ndarray
     hessian_inverse: np.ndarray
     root_blocks: np.ndarray
+    trust_radius: np.ndarray
     hit: np.ndarray
     pull: np.ndarray
     rows: CandidateRows
@@ -321,8 +327,8 @@ class BalanceModifier:
         headroom = np.array([HEADROOM.get(str(f), 0.0) for f in rows.family])
         root_inv = inverse_root(block)
         return UpdateBasis(tc, kernel, to_ctrl, np.kron(np.diag(self._weights), block), np.kron(np.diag(1.0 / self._weights),
-                           np.linalg.inv(block)), root_inv[None] / np.sqrt(self._weights)[:, None, None], hit, pull, rows, screen,
-                           headroom)
+                           np.linalg.inv(block)), root_inv[None] / np.sqrt(self._weights)[:, None, None],
+                           TRUST_REGION * np.repeat(np.sqrt(self._weights), kernel.shape[1]), hit, pull, rows, screen, headroom)
 
     def prepare(self, update_times: Sequence[float]) -> None:
         """The update bases of every update time before t_h, and one solve on a copy (first calls are slow)."""
@@ -409,7 +415,7 @@ class BalanceModifier:
         need = np.minimum(value, ub.headroom) - value  # each row: a y >= need
         eq, eq_rhs, speed_row, speed_rhs = self._task_rows(ub, task)
         exact = QPData(ub.hessian, ub.pull @ self._d if CUMULATIVE else np.zeros(len(ub.hessian)), eq, eq_rhs, speed_row, speed_rhs,
-                       TRUST_REGION, root_blocks=ub.root_blocks)
+                       ub.trust_radius, root_blocks=ub.root_blocks)
         active = self._first_rows(ub, value, need, exact)
         sol = QPSolution("infeasible", "not run: the last update met its task only in part", None, 0, 0.0)
         if not self._soft_first:

@@ -3,9 +3,13 @@
     min  1/2 y^T H y + c^T y
     s.t. E y = e                      (the task rows: sweet spot and face normal at t_h)
          G y >= g                     (the screened constraint rows and the speed row)
-         -radius <= y <= radius       (a trust region around the current plan)
+         -radius <= R y <= radius     (a trust region around the current plan, H = R^T R)
 
-y are the reduced coordinates of :mod:`.balance` (f per DoF). Statuses (:data:`QP_STATUSES`): ``optimal``,
+y are the reduced coordinates of :mod:`.balance` (f per DoF). The trust region is a box on the step in the objective's
+own coordinates u = R y (R the upper-triangular Cholesky factor of H, block by block: |u|^2 is the objective's measure
+of the step), so that DAQP, which solves in u, holds it as simple bounds: on the balance method's QPs that took its
+time 52 -> 36 ms over the 6-case benchmark and the whole-update p99 at 200 Hz 5.5-5.7 -> 4.0-4.4 ms (the box on y
+itself is n dense rows in u). Statuses (:data:`QP_STATUSES`): ``optimal``,
 ``infeasible``, ``inaccurate`` (reduced accuracy), ``max_iterations``, ``solver_error``.
 
 Backends (``benchmarks/online_balance.py`` measures them on the same QPs):
@@ -51,15 +55,18 @@ class QPData:
         linear: (n,) c.
         eq_matrix, eq_rhs: (n_eq, n) E, (n_eq,) e (n_eq may be 0).
         ineq_matrix, ineq_rhs: (n_in, n) G (dense), (n_in,) g.
-        radius: the trust region's half width on every y_i.
+        radius: the trust region's half width on every (R y)_i (:meth:`trust_matrix`): one for all, or (n,) one each;
+            None: no trust region.
         ineq_hint: (n_in,) bool, the rows of G likely to bind (e.g. those that bound the last update's optimum): a
             warm start for :class:`DaqpQP` (the other backends ignore it; it never changes the optimum).
-        box_hint: (n,) int, +1 / -1 where y_i likely ends at +radius / -radius (the same kind of warm start).
+        box_hint: (n,) int, +1 / -1 where (R y)_i likely ends at +radius / -radius (the same kind of warm start).
         penalty: (n_eq,) w, or None: E y = e is then not a constraint but the cost 1/2 sum_i w_i (E y - e)_i^2 (the
             closest step when the task cannot be met); its entries of :attr:`QPSolution.dual` are w (e - E y).
         root_blocks: (b, f, f) R_j^-1 of a block-diagonal H = blockdiag(R_j^T R_j) (n = b f), where the caller has
             them (a Hessian fixed per update time): :class:`DaqpQP` solves in u = R y with them (its own Cholesky
             otherwise); the other backends ignore them.
+        trust: (n, n) the trust region's R, where it is not the Cholesky factor of :attr:`hessian` (a
+            :meth:`folded` QP keeps its original's); None: that factor.
     """
 
     hessian: np.ndarray
@@ -68,16 +75,30 @@ class QPData:
     eq_rhs: np.ndarray
     ineq_matrix: np.ndarray
     ineq_rhs: np.ndarray
-    radius: float | None
+    radius: float | np.ndarray | None
     ineq_hint: np.ndarray | None = None
     box_hint: np.ndarray | None = None
     penalty: np.ndarray | None = None
     root_blocks: np.ndarray | None = None
+    trust: np.ndarray | None = None
 
     @property
     def n(self) -> int:
         """Variables."""
         return self.eq_matrix.shape[1]
+
+    def half_widths(self) -> np.ndarray:
+        """(n,) the trust region's half width on each (R y)_i (inf without one)."""
+        return np.full(self.n, np.inf) if self.radius is None else np.broadcast_to(np.asarray(self.radius, np.float64), (self.n,))
+
+    def trust_matrix(self) -> np.ndarray:
+        """(n, n) R of the trust region's rows R y: :attr:`trust`, or the upper-triangular Cholesky factor of H (from
+        :attr:`root_blocks` where given)."""
+        if self.trust is not None:
+            return self.trust
+        if self.root_blocks is not None:
+            return _block_diagonal(np.linalg.inv(self.root_blocks))
+        return np.linalg.cholesky(self.hessian).T
 
     def folded(self) -> QPData:
         """The same QP with the :attr:`penalty` in H and c (H + E^T W E, c - E^T W e) and no E rows; itself without one."""
@@ -86,7 +107,7 @@ class QPData:
         w = self.penalty[:, None]
         return replace(self, hessian=self.hessian + self.eq_matrix.T @ (w * self.eq_matrix),
                        linear=self.linear - self.eq_matrix.T @ (self.penalty * self.eq_rhs), eq_matrix=self.eq_matrix[:0],
-                       eq_rhs=self.eq_rhs[:0], penalty=None, root_blocks=None)
+                       eq_rhs=self.eq_rhs[:0], penalty=None, root_blocks=None, trust=self.trust_matrix())
 
     def penalty_dual(self, y: np.ndarray | None) -> np.ndarray:
         """(n_eq,) the :attr:`penalty` rows' entries of the dual at ``y``: w (e - E y) (none without a penalty)."""
@@ -124,11 +145,6 @@ def stack_rows(blocks: list[sparse.csr_matrix], width: int) -> sparse.csc_matrix
     return sparse.csr_matrix((data, indices, indptr), shape=(len(indptr) - 1, width)).tocsc()
 
 
-def identity_rows(n: int, sign: float) -> sparse.csr_matrix:
-    """sign * I (n, n) as CSR."""
-    return sparse.csr_matrix((np.full(n, sign), np.arange(n), np.arange(n + 1)), shape=(n, n))
-
-
 class ClarabelQP:
     """Clarabel called directly (see the module docstring)."""
 
@@ -147,9 +163,10 @@ class ClarabelQP:
 
     def _solve(self, qp: QPData) -> QPSolution:
         n = qp.n
-        box = [] if qp.radius is None else [identity_rows(n, 1.0), identity_rows(n, -1.0)]
+        trust = sparse.csr_matrix(qp.trust_matrix()) if qp.radius is not None else None
+        box = [] if trust is None else [trust, -trust]
         a = stack_rows([sparse.csr_matrix(qp.eq_matrix), sparse.csr_matrix(-qp.ineq_matrix), *box], n)
-        b = np.concatenate([qp.eq_rhs, -qp.ineq_rhs, np.full(n * len(box), qp.radius or 0.0)])
+        b = np.concatenate([qp.eq_rhs, -qp.ineq_rhs, *([qp.half_widths()] * len(box))])
         cones = [clarabel.ZeroConeT(len(qp.eq_rhs)), clarabel.NonnegativeConeT(len(qp.ineq_rhs) + len(box) * n)]
         upper = np.triu(qp.hessian)
         t0 = time.perf_counter()
@@ -191,16 +208,16 @@ class CvxpyQP:
         y = cp.Variable(n)
         root, linear = cp.Parameter((n, n)), cp.Parameter(n)  # H = root^T root
         g_mat, g_rhs = cp.Parameter((r, n)), cp.Parameter(r)
-        radius = cp.Parameter(nonneg=True)
-        constraints = [g_mat @ y >= g_rhs, cp.abs(y) <= radius]
+        radius, trust = cp.Parameter(n, nonneg=True), cp.Parameter((n, n))
+        constraints = [g_mat @ y >= g_rhs, cp.abs(trust @ y) <= radius]
         e_mat, e_rhs = (cp.Parameter((n_eq, n)), cp.Parameter(n_eq)) if n_eq else (None, None)
         if e_mat is not None and e_rhs is not None:
             constraints.append(e_mat @ y == e_rhs)
             e_mat.value, e_rhs.value = np.zeros((n_eq, n)), np.zeros(n_eq)
         problem = cp.Problem(cp.Minimize(0.5 * cp.sum_squares(root @ y) + linear @ y), constraints)
-        self._problems[key] = (problem, y, root, linear, e_mat, e_rhs, g_mat, g_rhs, radius)
-        root.value, linear.value = np.eye(n), np.zeros(n)
-        g_mat.value, g_rhs.value, radius.value = np.zeros((r, n)), -np.ones(r), 1.0
+        self._problems[key] = (problem, y, root, linear, e_mat, e_rhs, g_mat, g_rhs, radius, trust)
+        root.value, linear.value, trust.value = np.eye(n), np.zeros(n), np.eye(n)
+        g_mat.value, g_rhs.value, radius.value = np.zeros((r, n)), -np.ones(r), np.ones(n)
         problem.solve(solver=cp.CLARABEL, **_CVXPY_SETTINGS)
 
     def solve(self, qp: QPData) -> QPSolution:
@@ -209,7 +226,7 @@ class CvxpyQP:
     def _solve(self, qp: QPData) -> QPSolution:
         rows, n_eq = len(qp.ineq_rhs), len(qp.eq_rhs)
         self.prepare(qp.n, n_eq, rows)
-        problem, y, root, linear, e_mat, e_rhs, g_mat, g_rhs, radius = self._problems[(qp.n, n_eq, self._size(rows))]
+        problem, y, root, linear, e_mat, e_rhs, g_mat, g_rhs, radius, trust = self._problems[(qp.n, n_eq, self._size(rows))]
         size = g_mat.shape[0]
         t0 = time.perf_counter()
         root.value, linear.value = np.linalg.cholesky(qp.hessian).T, qp.linear
@@ -219,7 +236,7 @@ class CvxpyQP:
         g[:rows] = qp.ineq_matrix
         h = -np.ones(size)
         h[:rows] = qp.ineq_rhs
-        g_mat.value, g_rhs.value, radius.value = g, h, qp.radius
+        g_mat.value, g_rhs.value, radius.value, trust.value = g, h, qp.half_widths(), qp.trust_matrix()
         try:
             problem.solve(solver=cp.CLARABEL, **_CVXPY_SETTINGS)
         except cp.error.SolverError as exc:
@@ -246,13 +263,14 @@ class DaqpQP:
     the rows that become active, not with the rows it is given, and its equalities hold to machine precision.
 
     Solved in whitened coordinates u = R y (H = R^T R, block by block: :attr:`QPData.root_blocks`, or one Cholesky
-    here): the cost 1/2 |u|^2 + (R^-T c)^T u, every row (the trust region's too) A R^-1 u; a :attr:`QPData.penalty`
-    as slacks s = E y - e with the cost 1/2 w s^2. The Hessian DAQP is given is then diagonal: it skips its own
-    factorisation of H and of every row through it, which cost 0.4 ms of each warm-started call (median, n = 95; the
-    whole call 0.5 ms) on the balance method's QPs. The rows' values, and so the multipliers, are those of y.
+    here): the cost 1/2 |u|^2 + (R^-T c)^T u, every row A R^-1 u, the trust region simple bounds on u (rows
+    T R^-1 u where the QP's trust region is another R: :attr:`QPData.trust`); a :attr:`QPData.penalty` as slacks
+    s = E y - e with the cost 1/2 w s^2. The Hessian DAQP is given is then diagonal: it skips its own factorisation of
+    H and of every row through it, which cost 0.4 ms of each warm-started call (median, n = 95; the whole call 0.5 ms)
+    on the balance method's QPs. The rows' values, and so the multipliers, are those of y.
 
-    The multipliers in :attr:`QPSolution.dual` follow :class:`ClarabelQP`'s rows [E; G; I; -I], each >= 0 where its
-    row binds (DAQP's own sign says which bound binds)."""
+    The multipliers in :attr:`QPSolution.dual` follow :class:`ClarabelQP`'s rows [E; G; T; -T] (T the trust region's
+    R), each >= 0 where its row binds (DAQP's own sign says which bound binds)."""
 
     name = "daqp"
 
@@ -266,7 +284,7 @@ class DaqpQP:
         """Nothing to compile (the rows differ from solve to solve)."""
 
     def _root(self, qp: QPData) -> tuple[np.ndarray, np.ndarray]:
-        """(b, f, f) the blocks of R^-1 and (n, n) R^-1 itself (the trust region's rows in u)."""
+        """(b, f, f) the blocks of R^-1 and (n, n) R^-1 itself (for a trust region of another R: its rows in u)."""
         if qp.root_blocks is None:
             dense = inverse_root(qp.hessian)
             return dense[None], dense
@@ -285,16 +303,18 @@ class DaqpQP:
                 return np.matmul(m.reshape(len(m), b, f).transpose(1, 0, 2), blocks).transpose(1, 0, 2).reshape(len(m), n)
 
             n_s = n_eq if qp.penalty is not None else 0  # slack variables
-            eq = whiten(qp.eq_matrix)
-            a = np.zeros((n + n_eq + n_in, n + n_s))
-            a[:n, :n], a[n:n + n_eq, :n], a[n + n_eq:, :n] = root_inv, eq, whiten(qp.ineq_matrix)
+            general = 0 if qp.trust is None else n  # the trust region as rows T R^-1 u; else simple bounds on u
+            a = np.zeros((general + n_eq + n_in, n + n_s))  # DAQP: the first n - general constraints are bounds on u
+            if general:
+                a[:n, :n] = qp.trust @ root_inv
+            a[general:general + n_eq, :n], a[general + n_eq:, :n] = whiten(qp.eq_matrix), whiten(qp.ineq_matrix)
             if n_s:
-                a[n:n + n_eq, n:] = -np.eye(n_eq)
+                a[general:general + n_eq, n:] = -np.eye(n_eq)
             diagonal = np.r_[np.ones(n), qp.penalty if qp.penalty is not None else np.zeros(0)]
             linear = np.r_[whiten(qp.linear[None])[0], np.zeros(n_s)]
-            radius = np.inf if qp.radius is None else qp.radius
-            upper = np.concatenate([np.full(n, radius), qp.eq_rhs, np.full(n_in, np.inf)])
-            lower = np.concatenate([np.full(n, -radius), qp.eq_rhs, qp.ineq_rhs])
+            radius = qp.half_widths()
+            upper = np.concatenate([radius, qp.eq_rhs, np.full(n_in, np.inf)])
+            lower = np.concatenate([-radius, qp.eq_rhs, qp.ineq_rhs])
             sense = np.zeros(n + n_eq + n_in, dtype=np.int32)
             sense[n:n + n_eq] = 5  # equality (E R^-1 u - s = e with a penalty)
             warm = sense.copy()
