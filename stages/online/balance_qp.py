@@ -7,9 +7,10 @@
 
 y are the reduced coordinates of :mod:`.balance` (f per DoF). The trust region is a box on the step in the objective's
 own coordinates u = R y (R the upper-triangular Cholesky factor of H, block by block: |u|^2 is the objective's measure
-of the step), so that DAQP, which solves in u, holds it as simple bounds: on the balance method's QPs that took its
-time 52 -> 36 ms over the 6-case benchmark and the whole-update p99 at 200 Hz 5.5-5.7 -> 4.0-4.4 ms (the box on y
-itself is n dense rows in u). Statuses (:data:`QP_STATUSES`): ``optimal``,
+of the step), so that DAQP, which solves in u, holds it as simple bounds (the box on y itself is n dense rows in u):
+on the paper_cwc swing that took DAQP's own time 52 -> 36 ms over ``benchmarks/online_balance.py``'s 6 cases, their
+whole-update CPU p99 at 200 Hz 5.4-5.5 -> 4.3-4.4 ms, and over a whole balance sweep's 28 cases
+(``benchmarks/online_update.py --cases``, the first-order reference) 10.0 -> 6.3 ms at 200 Hz. Statuses (:data:`QP_STATUSES`): ``optimal``,
 ``infeasible``, ``inaccurate`` (reduced accuracy), ``max_iterations``, ``solver_error``.
 
 Backends (``benchmarks/online_balance.py`` measures them on the same QPs):
