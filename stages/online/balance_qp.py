@@ -279,25 +279,20 @@ class DaqpQP:
         import daqp  # the C extension, only when this backend is picked
 
         self._daqp = daqp
-        self._box: tuple[np.ndarray, np.ndarray] | None = None  # (root_blocks, R^-1 as a dense matrix) of the last QP
 
     def prepare(self, n: int, n_eq: int, rows: int) -> None:
         """Nothing to compile (the rows differ from solve to solve)."""
 
-    def _root(self, qp: QPData) -> tuple[np.ndarray, np.ndarray]:
-        """(b, f, f) the blocks of R^-1 and (n, n) R^-1 itself (for a trust region of another R: its rows in u)."""
-        if qp.root_blocks is None:
-            dense = inverse_root(qp.hessian)
-            return dense[None], dense
-        if self._box is None or self._box[0] is not qp.root_blocks:
-            self._box = (qp.root_blocks, _block_diagonal(qp.root_blocks))
-        return self._box
+    @staticmethod
+    def _root(qp: QPData) -> np.ndarray:
+        """(b, f, f) the blocks of R^-1 (:attr:`QPData.root_blocks`, or one block from the Cholesky factor of H)."""
+        return inverse_root(qp.hessian)[None] if qp.root_blocks is None else qp.root_blocks
 
     def solve(self, qp: QPData) -> QPSolution:
         n, n_eq, n_in = qp.n, len(qp.eq_rhs), len(qp.ineq_rhs)
         t0 = time.perf_counter()
         try:
-            blocks, root_inv = self._root(qp)
+            blocks = self._root(qp)
             b, f = blocks.shape[0], blocks.shape[2]
 
             def whiten(m: np.ndarray) -> np.ndarray:  # M R^-1, block by block
@@ -307,7 +302,7 @@ class DaqpQP:
             general = 0 if qp.trust is None else n  # the trust region as rows T R^-1 u; else simple bounds on u
             a = np.zeros((general + n_eq + n_in, n + n_s))  # DAQP: the first n - general constraints are bounds on u
             if general:
-                a[:n, :n] = qp.trust @ root_inv
+                a[:n, :n] = qp.trust @ _block_diagonal(blocks)  # T R^-1
             a[general:general + n_eq, :n], a[general + n_eq:, :n] = whiten(qp.eq_matrix), whiten(qp.ineq_matrix)
             if n_s:
                 a[general:general + n_eq, n:] = -np.eye(n_eq)
