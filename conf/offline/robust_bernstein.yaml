@@ -10,6 +10,8 @@
 # swing that explores this far (docs/offline.md, "Every pair PyBullet collides"). With the start solve unscreened
 # (paper_cwc's collision_screen_start: false, inherited): restarts in rounds 3 and 4, 8 rounds, 16 min beside another
 # run, the check 1.7 mm outside the contact wrench tolerance (cone at 1.04 s): still exit 2 there.
+# 2026-12-25, that host, with robust.yaml's refinements 12 (inherited): restarts in rounds 3 and 4, verified after 9
+# rounds, 16.47 m/s at t_h 1.472 s, PyBullet nominal 16.47 m/s (642 s alone; robustness not re-run).
 # Run: swingopt 'stages=[offline,validate]' offline=robust_bernstein validate.robustness.enabled=true
 defaults:
   - robust
