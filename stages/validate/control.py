@@ -59,9 +59,9 @@ class ControlLoop:
         self.stab = Stabiliser(spec.stabiliser, ref, world.polygon.hull, km.n_joints, dt)
         self.monitor = Monitor(spec.limits, world.polygon.hull, world.sim.effort, km.limits.velocity, list(km.joint_names), dt)
         self.rec = Recorder()
-        # the commands sent before the run starts: the standing command (the initial pose's feed-forward torques, the PD at
-        # zero error), as for a robot already standing under control (zeros let the robot sag for the first delay_s:
-        # at 5 ms that run ended in a slip at 2.93 s of the paper_cwc swing, standing on the command: a success)
+        # the commands sent before the run starts are the standing command (the initial pose's feed-forward torques, the PD
+        # at zero error), as for a robot already standing under control. Zeros let it sag for the first delay_s: with them
+        # the 5 ms run of the paper_cwc swing slipped at 2.93 s; with the standing command it succeeds.
         hold = ref.tau_ff[0] if spec.feedforward else np.zeros(km.n_joints)
         self.pending: deque = deque([hold.copy() for _ in range(int(round(spec.delay_s / dt)))])
         self.n_settle = int(round(spec.settle_s / dt))
