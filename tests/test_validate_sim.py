@@ -203,12 +203,20 @@ def test_the_block_inertia_floor_raises_only_the_eigenvalues_below_it():
     assert w.min() == pytest.approx(0.02, rel=1e-9) and np.linalg.eigvalsh(base).min() == pytest.approx(1e-4, rel=1e-6)
     assert np.allclose(np.sort(w)[1:], np.sort(np.linalg.eigvalsh(base))[1:], rtol=1e-9)
     assert np.allclose(same, base, rtol=1e-9, atol=1e-12)
+    # max_inertia_ratio r: the light direction raised to min(floor, r w) = 1.5e-4 only, the others kept
+    capped = dataclasses.replace(plain, min_inertias=(0.02, 0.0), max_inertia_ratios=(1.5, np.inf))
+    got_capped, = [b for b, (idx, _, _) in zip(block_inertias(capped, mass_inverse), plain.blocks) if len(idx) == 5]
+    w_capped = np.sort(np.linalg.eigvalsh(got_capped))
+    assert w_capped[0] == pytest.approx(1.5e-4, rel=1e-6) and np.allclose(w_capped[1:], np.sort(np.linalg.eigvalsh(base))[1:], rtol=1e-9)
 
 
 @pytest.mark.parametrize("group, gains, key", [
     ("legs", {"kp": 1.0, "kd": 1.0, "min_inertia_kg_m2": 0.1}, "validate.gains.legs"),  # a floor only on a mass-matrix group
     ("arms", {"frequency_hz": 10.0, "damping_ratio": 1.0, "min_inertia_kg_m2": -0.1}, "validate.gains.arms.min_inertia_kg_m2"),
     ("arms", {"frequency_hz": 10.0, "damping_ratio": 1.0, "min_inertia": 0.1}, "validate.gains.arms"),  # misspelt
+    ("arms", {"frequency_hz": 10.0, "damping_ratio": 1.0, "min_inertia_kg_m2": 0.02, "max_inertia_ratio": 0.5},
+     "validate.gains.arms.max_inertia_ratio"),  # a ratio below 1 would lower the inertia
+    ("arms", {"frequency_hz": 10.0, "damping_ratio": 1.0, "max_inertia_ratio": 1.5}, "validate.gains.arms"),  # a ratio without a floor
 ])
 def test_a_bad_inertia_floor_is_refused_naming_the_key(group, gains, key):
     conf = composed()

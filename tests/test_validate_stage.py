@@ -161,6 +161,59 @@ def test_a_delayed_run_starts_under_the_standing_command(gentle):
     assert drift[0.01] < 1.2 * drift[0.0] + 1e-6, drift
 
 
+def _tracking(sm, ref, **changes) -> tuple[float, float]:
+    """The arms' and head's (the mass-matrix groups') largest |q - q_ref| over the swing of a run [rad], and its
+    sweet spot's distance from the plan's at t_h [m]."""
+    from swingopt.stages.validate.tracking import joint_gains
+
+    spec = run_spec(settle_s=0.2, hold_s=0.0, stop_on_failure=False, **changes)
+    blocks = np.concatenate([idx for idx, _, _ in joint_gains(sm.kinematics.joint_names, sm.desc.groups, spec.gains).blocks])
+    worst = [0.0]
+
+    def hook(m, live):
+        if m.swing:
+            worst[0] = max(worst[0], float(np.abs(m.q_joints[blocks] - live.reference.q[m.k, 6:][blocks]).max()))
+
+    res = simulate(sm, ref, spec, hook)
+    return worst[0], float(res.summary.racket_error_at_hit_m)
+
+
+def test_delay_compensation_tracks_the_arms_as_if_there_were_no_delay(gentle):
+    """validate.delay_compensation: under a 5 ms actuation delay the arms' commands are those for the step they act at:
+    the arms' positions predicted 5 ms ahead (the delay adds about half the arms' tracking error it adds without the
+    compensation) and the plan 5 ms ahead (the racket meets the plan's sweet spot at t_h instead of lagging by the
+    delay). (Under 10 ms the gentle plan falls standing either way.)"""
+    sm, ref = gentle
+    plain, plain_hit = _tracking(sm, ref)
+    compensated, compensated_hit = _tracking(sm, ref, delay_s=0.005)
+    lagging, lagging_hit = _tracking(sm, ref, delay_s=0.005, delay_compensation=False)
+    # measured: 1.52 mrad undelayed, 1.89 compensated, 2.18 lagging (the excess over the undelayed run 0.36 / 0.66 mrad)
+    assert plain < compensated < lagging and compensated - plain < 0.7 * (lagging - plain), (plain, compensated, lagging)
+
+
+def test_delay_compensation_applies_each_feedforward_torque_at_its_own_time(gentle):
+    """With every PD gain zero the torques are the feed-forward alone: under a 5 ms delay with the compensation, each
+    one acts at its own plan time (computed 5 ms ahead), so the run is bit-identical to the undelayed one over its first
+    0.15 s of swing; without the compensation each acts 5 ms late and the joints part."""
+    sm, ref = gentle
+    zero = {g: ({"kp": 0.0, "kd": 0.0} if g in ("legs", "ankles", "torso") else {"frequency_hz": 0.0, "damping_ratio": 1.0})
+            for g in ("legs", "ankles", "torso", "arms", "head")}
+
+    def joints(**changes) -> np.ndarray:
+        seen: list[np.ndarray] = []
+
+        def hook(m, live):
+            if m.swing and m.k <= 150:
+                seen.append(m.q_joints.copy())
+
+        simulate(sm, ref, run_spec(settle_s=0.05, hold_s=0.0, stop_on_failure=False, gains=zero, **changes), hook)
+        return np.array(seen)
+
+    undelayed = joints()
+    assert np.array_equal(joints(delay_s=0.005), undelayed)
+    assert np.abs(joints(delay_s=0.005, delay_compensation=False) - undelayed).max() > 1e-4
+
+
 def test_the_small_swing_is_judged_to_slip(small, nominal):
     """The swing asks the soles for more yaw moment than friction gives: the left sole, nearly unloaded, slides."""
     sm, ref = small

@@ -83,9 +83,11 @@ class ValidateConf:
     settle_s: float = number(ge=0.0, le=10.0, doc="standing in the initial key pose before the swing [s]")
     hold_s: float = number(ge=0.0, le=10.0, doc="holding the final pose after it [s]")
     feedforward: bool = flag("inverse-dynamics torques of the plan")
+    delay_compensation: bool = flag("under an actuation delay d, the command is computed for the step it acts at: the plan "
+                                    "d ahead, the mass-matrix groups' positions predicted d ahead")
     feedforward_split: str = choice("cone", "cop", doc="ground wrench split of the feed-forward")
     gains: dict[str, dict[str, float]] = free(doc="joint PD gains per group: {kp, kd} or {frequency_hz, damping_ratio[, "
-                                              "min_inertia_kg_m2]}")
+                                              "min_inertia_kg_m2[, max_inertia_ratio]]}")
     stabiliser: StabiliserConf = section(StabiliserConf)
     limits: ValidateLimitsConf = section(ValidateLimitsConf)
     variants: list[str] = choice(*VALIDATE_VARIANTS, many=True, doc="extra runs shown in the report")
@@ -112,8 +114,9 @@ class ValidateConf:
                 raise ConfigError(f"{prefix}gains.{group}", dict(g), list(GAIN_GROUPS))
             if not isinstance(g, dict) or set(g) not in GAIN_FORMS:
                 raise ConfigError(f"{prefix}gains.{group}", g, "{kp, kd} [N m/rad, N m s/rad] or {frequency_hz, damping_ratio} "
-                                  "[Hz, 1] with an optional min_inertia_kg_m2")
+                                  "[Hz, 1] with an optional min_inertia_kg_m2 [kg m^2] (and with it an optional max_inertia_ratio)")
             for k, x in g.items():
-                number(ge=0.0, le=1e6).metadata["rule"].check(f"{prefix}gains.{group}.{k}", x)
+                rule = number(ge=1.0, le=1e6) if k == "max_inertia_ratio" else number(ge=0.0, le=1e6)
+                rule.metadata["rule"].check(f"{prefix}gains.{group}.{k}", x)
         if self.sample_rate_hz > 1 / self.time_step_s:
             raise ConfigError(f"{prefix}sample_rate_hz", self.sample_rate_hz, f"<= the control rate {1 / self.time_step_s:.0f} Hz")

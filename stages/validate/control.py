@@ -115,15 +115,30 @@ class ControlLoop:
                         sensors=Sensors(zmp_m, fz, com, com_v, rpy))
 
     def control(self, m: Measured) -> tuple[np.ndarray, np.ndarray]:
-        """Stabilise (leg-reference offsets) and track (feed-forward + PD): the offsets and the desired torques."""
+        """Stabilise (leg-reference offsets) and track (feed-forward + PD): the offsets and the desired torques.
+
+        Under an actuation delay of d steps with ``delay_compensation``, the torques are those for the step they act at:
+        the plan's reference and feed-forward at step + d, and the mass-matrix groups' (arms, head) measured positions
+        predicted d ahead, q + q' d dt (their fast loops are the ones a delay destabilises; the legs' and ankles'
+        velocities under contact are too noisy to extrapolate: with every joint predicted, the 5 ms run of the
+        robust_bernstein swing at 15.36 m/s overspeeds RLEG_JOINT5 after the swing; with the plan ahead only, LARM_JOINT3
+        at 1.04 s, as without compensation; with the arms and head predicted it succeeds). The stabiliser keeps the
+        measured time."""
         ref, k = self.ref, m.k
         offsets = self.stab.offsets(k, m.sensors)
-        holding = m.step - self.n_settle >= self.n_swing  # holding the final pose: no plan velocity
-        qd_ref = ref.qd[k, 6:] if m.swing and not holding else self.zeros
+        i, q = m.step - self.n_settle, m.q_joints
+        ahead = len(self.pending) if self.spec.delay_compensation else 0
+        if ahead:
+            k = min(max(i + ahead, 0), self.n_swing - 1)
+            q = q.copy()
+            for idx, _, _ in self.gains.blocks:
+                q[idx] += m.qd_joints[idx] * (ahead * self.dt)
+        moving = 0 <= i + ahead < self.n_swing  # the plan's velocity from its start to its end (zero standing and holding)
+        qd_ref = ref.qd[k, 6:] if moving else self.zeros
         tau_ff = ref.tau_ff[k] if self.spec.feedforward else self.zeros
         if m.step % self.model_every == 0:
             self.inertias = block_inertias(self.gains, self.world.sim.joint_mass_matrix_inverse(m.q_joints))
-        return offsets, tracking_torque(tau_ff, ref.q[k, 6:] + offsets, qd_ref, m.q_joints, m.qd_joints, self.gains, self.inertias)
+        return offsets, tracking_torque(tau_ff, ref.q[k, 6:] + offsets, qd_ref, q, m.qd_joints, self.gains, self.inertias)
 
     def actuate(self, m: Measured, tau_des: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The torques computed ``delay_s`` ago to the motors (clipped at the peaks), the push and the ball's launch."""

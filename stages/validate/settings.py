@@ -125,7 +125,7 @@ class RunSpec:
     """Everything one run depends on besides the plan.
 
     Attributes (config keys of ``validate``, see config.py):
-        sim, gains, feedforward, stabiliser, limits, settle_s, hold_s, stop_on_failure, tail_s,
+        sim, gains, feedforward, delay_compensation, stabiliser, limits, settle_s, hold_s, stop_on_failure, tail_s,
         progress_every_s, collision_scope, model_period_s.
 
     Attributes (the run's own):
@@ -141,6 +141,7 @@ class RunSpec:
     sim: SimSettings
     gains: dict[str, dict[str, float]]
     feedforward: bool
+    delay_compensation: bool
     stabiliser: StabiliserGains
     limits: FailureLimits
     settle_s: float

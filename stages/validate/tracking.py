@@ -36,7 +36,8 @@ import numpy as np
 
 GAIN_GROUPS = ("legs", "ankles", "torso", "arms", "head")
 """Gain groups of ``validate.gains``."""
-GAIN_FORMS = ({"kp", "kd"}, {"frequency_hz", "damping_ratio"}, {"frequency_hz", "damping_ratio", "min_inertia_kg_m2"})
+GAIN_FORMS = ({"kp", "kd"}, {"frequency_hz", "damping_ratio"}, {"frequency_hz", "damping_ratio", "min_inertia_kg_m2"},
+              {"frequency_hz", "damping_ratio", "min_inertia_kg_m2", "max_inertia_ratio"})
 """The key sets a gain group may have (:func:`joint_gains`)."""
 
 _GROUP_OF = {"left_leg": "legs", "right_leg": "legs", "torso": "torso", "right_arm": "arms", "left_arm": "arms", "head": "head"}
@@ -52,12 +53,14 @@ class JointGains:
         kp_diag, kd_diag: (n_joints,) diagonal gains [N m/rad], [N m s/rad] (0 for mass-matrix joints).
         blocks: (indices (k,), omega [rad/s], zeta) of each mass-matrix group.
         min_inertias: each block's floor on the eigenvalues of its inertia [kg m^2] (0: none), see :func:`block_inertias`.
+        max_inertia_ratios: each block's largest factor by which the floor raises an eigenvalue (inf: none).
     """
 
     kp_diag: np.ndarray
     kd_diag: np.ndarray
     blocks: tuple[tuple[np.ndarray, float, float], ...]
     min_inertias: tuple[float, ...] = ()
+    max_inertia_ratios: tuple[float, ...] = ()
 
     def matrices(self, mass: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """K_p, K_d (n_joints, n_joints) for the joint mass matrix ``mass`` [kg m^2]."""
@@ -91,7 +94,7 @@ def joint_gains(joint_names: Sequence[str], robot_groups: Mapping[str, Sequence[
     if missing:
         raise ValueError(f"joints {missing} are in none of the robot groups {sorted(_GROUP_OF)}")
     n = len(joint_names)
-    kp, kd, blocks, floors = np.zeros(n), np.zeros(n), [], []
+    kp, kd, blocks, floors, ratios = np.zeros(n), np.zeros(n), [], [], []
     for group in GAIN_GROUPS:
         idx = np.array([i for i, j in enumerate(joint_names) if group_of[j] == group], dtype=int)
         g = gains[group]
@@ -100,7 +103,8 @@ def joint_gains(joint_names: Sequence[str], robot_groups: Mapping[str, Sequence[
         else:
             blocks.append((idx, 2 * np.pi * float(g["frequency_hz"]), float(g["damping_ratio"])))
             floors.append(float(g.get("min_inertia_kg_m2", 0.0)))
-    return JointGains(kp, kd, tuple(blocks), tuple(floors))
+            ratios.append(float(g.get("max_inertia_ratio", np.inf)))
+    return JointGains(kp, kd, tuple(blocks), tuple(floors), tuple(ratios))
 
 
 def block_inertias(gains: JointGains, mass_inverse: np.ndarray) -> list[np.ndarray]:
@@ -110,7 +114,12 @@ def block_inertias(gains: JointGains, mass_inverse: np.ndarray) -> list[np.ndarr
     With a floor (``min_inertia_kg_m2`` of the group) the eigenvalues below it are raised to it: where two joint axes
     of a group line up (the shoulder's joints 1 and 3 of JAXON when joint 2 is near 0), the group's inertia has a
     nearly null direction, its PD no stiffness there, and the tracking error grows along it (measured on the
-    Bernstein-hull robust swing: RARM_JOINT1 and 3 drifting apart from 0.9 s on, doubling every 16 ms).
+    Bernstein-hull robust swing: RARM_JOINT1 and 3 drifting apart from 0.9 s on, doubling every 16 ms). With
+    ``max_inertia_ratio`` r no eigenvalue w is raised beyond r w (min(floor, r w)): the direction's PD frequency
+    grows by sqrt(r) at most, so that an actuation delay does not turn the stiffer direction unstable. Measured on the
+    robust_bernstein swing at velocity_limit_fraction 0.85 (15.36 m/s), with delay compensation: floor 0.02 alone
+    passes mass x0.9 / x1.1 (velocity_limit on RARM_JOINT3 without it) but falls standing under a 5 ms delay; with
+    r = 1.5 it passes all three (r = 2.5: the 5 ms run overspeeds RARM_JOINT1 at 0.03 s).
 
     Args:
         gains: the gains (their groups).
@@ -118,11 +127,13 @@ def block_inertias(gains: JointGains, mass_inverse: np.ndarray) -> list[np.ndarr
     """
     out = []
     floors = gains.min_inertias or (0.0,) * len(gains.blocks)
-    for (idx, _, _), floor in zip(gains.blocks, floors):
+    ratios = gains.max_inertia_ratios or (np.inf,) * len(gains.blocks)
+    for (idx, _, _), floor, ratio in zip(gains.blocks, floors, ratios):
         inertia = np.linalg.inv(mass_inverse[np.ix_(idx, idx)])
         if floor > 0.0:
             w, v = np.linalg.eigh(0.5 * (inertia + inertia.T))
-            inertia = (v * np.maximum(w, floor)) @ v.T
+            raised = floor if np.isinf(ratio) else np.minimum(floor, ratio * np.maximum(w, 0.0))
+            inertia = (v * np.maximum(w, raised)) @ v.T
         out.append(inertia)
     return out
 
