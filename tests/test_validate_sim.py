@@ -153,7 +153,7 @@ def test_run_settings_mirror_the_config_under_its_keys_and_hold_no_defaults():
     top = _names(ValidateConf)
     assert _names(SimSettings) - top == {"mass_scale"} and _names(ReferenceSettings) <= top
     own = {"label", "delay_s", "push", "ball_aim", "min_end_s"}  # the run's own, set by whoever builds the run; sim: SimSettings
-    assert _names(RunSpec) - top == own | {"sim"} and "ball" in top
+    assert _names(RunSpec) - top == own | {"sim", "model"} and "ball" in top  # model: the controller's SimSettings
     for cls in (RunSpec, SimSettings, StabiliserGains, FailureLimits, BallSpec, ReferenceSettings):
         assert all(f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING for f in dataclasses.fields(cls)), cls
     v = composed("validate.limits.max_slip_m=0.07", "validate.stabiliser.k_hip=3.5", "validate.gains.legs.kp=1234",
@@ -161,6 +161,7 @@ def test_run_settings_mirror_the_config_under_its_keys_and_hold_no_defaults():
     spec = RunSpec.of(v, "x")
     assert (spec.limits.max_slip_m, spec.stabiliser.k_hip, spec.gains["legs"]["kp"], spec.tail_s) == (0.07, 3.5, 1234, 0.2)
     assert mirror(BallSpec, v.ball).speed_m_s == 12 and (spec.ball, spec.push, spec.delay_s, spec.sim.mass_scale) == (None, None, 0.0, 1.0)
+    assert spec.model == spec.sim  # the controller's model is the config's physics; a perturbed run changes sim only
     for key in _names(FailureLimits):
         assert getattr(spec.limits, key) == getattr(v.limits, key)
 
@@ -224,3 +225,38 @@ def test_a_bad_inertia_floor_is_refused_naming_the_key(group, gains, key):
     with pytest.raises(ConfigError) as err:
         validate(conf)
     assert err.value.key == key
+
+
+def _prediction_error(sm, q0, soles, **plant_settings) -> tuple[float, float]:
+    """A plant stands 50 steps in q0, then 10 pending commands (random torques about the standing ones) act on it;
+    the nominal model's prediction of its joint positions after them against where it went: (the largest error, the
+    largest joint motion over the 10 steps) [rad]."""
+    from swingopt.stages.validate.predictor import DelayPredictor
+
+    plant, model = _sim(sm, **plant_settings), DelayPredictor(_sim(sm))
+    try:
+        _hold(plant, sm, q0, soles, 50)
+        start, _ = plant.joint_state()
+        rng = np.random.default_rng(0)
+        pending = [rng.normal(0.0, 20.0, len(start)) for _ in range(10)]
+        predicted, _ = model.predict(plant, pending)
+        for tau in pending:
+            plant.apply_torques(tau)
+            plant.step()
+        actual, _ = plant.joint_state()
+        return float(np.abs(predicted - actual).max()), float(np.abs(actual - start).max())
+    finally:
+        plant.close()
+        model.close()
+
+
+def test_the_delay_predictor_is_the_nominal_plants_own_future(swing_model, standing):
+    """validate.delay_compensation: model: the controller's nominal model, put in the plant's measured state and stepped
+    through the pending commands, ends where the plant ends after them (the same equations; they part only through
+    the contact solver's warm start: measured 1.8 mrad in the loaded right leg against 133 mrad of motion), and is
+    the nominal model, not the plant: a plant 10 % heavier goes elsewhere (12.1 mrad from the prediction)."""
+    q0, soles = standing
+    err, moved = _prediction_error(swing_model, q0, soles)
+    heavy_err, _ = _prediction_error(swing_model, q0, soles, mass_scale=1.1)
+    assert moved > 0.05 and err < 0.02 * moved, (err, moved)
+    assert heavy_err > 3 * err, (heavy_err, err, moved)

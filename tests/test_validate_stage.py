@@ -178,17 +178,57 @@ def _tracking(sm, ref, **changes) -> tuple[float, float]:
     return worst[0], float(res.summary.racket_error_at_hit_m)
 
 
-def test_delay_compensation_tracks_the_arms_as_if_there_were_no_delay(gentle):
-    """validate.delay_compensation: under a 5 ms actuation delay the arms' commands are those for the step they act at:
-    the arms' positions predicted 5 ms ahead (the delay adds about half the arms' tracking error it adds without the
-    compensation) and the plan 5 ms ahead (the racket meets the plan's sweet spot at t_h instead of lagging by the
-    delay). (Under 10 ms the gentle plan falls standing either way.)"""
+def test_first_order_delay_compensation_tracks_the_arms_as_if_there_were_no_delay(gentle):
+    """validate.delay_compensation: first_order: under a 5 ms actuation delay the arms' commands are those for the step
+    they act at: the arms' positions predicted 5 ms ahead (the delay adds about half the arms' tracking error it adds
+    without the compensation) and the plan 5 ms ahead (the racket meets the plan's sweet spot at t_h instead of
+    lagging by the delay). With the floor capped at 1.5 x, as that compensation needs (conf/validate/default.yaml)."""
     sm, ref = gentle
-    plain, plain_hit = _tracking(sm, ref)
-    compensated, compensated_hit = _tracking(sm, ref, delay_s=0.005)
-    lagging, lagging_hit = _tracking(sm, ref, delay_s=0.005, delay_compensation=False)
+    capped = {**conf().validate.gains, "arms": {**conf().validate.gains["arms"], "max_inertia_ratio": 1.5}}
+    plain, plain_hit = _tracking(sm, ref, gains=capped)
+    compensated, compensated_hit = _tracking(sm, ref, gains=capped, delay_s=0.005, delay_compensation="first_order")
+    lagging, lagging_hit = _tracking(sm, ref, gains=capped, delay_s=0.005, delay_compensation="none")
     # measured: 1.52 mrad undelayed, 1.89 compensated, 2.18 lagging (the excess over the undelayed run 0.36 / 0.66 mrad)
     assert plain < compensated < lagging and compensated - plain < 0.7 * (lagging - plain), (plain, compensated, lagging)
+
+
+def test_the_model_delay_predictor_stands_and_swings_under_10_ms(gentle):
+    """validate.delay_compensation: model (the default): under a 10 ms actuation delay the feedback acts on the state
+    the nominal model predicts for the step the command lands at, so the loop keeps its undelayed phase margin: the
+    robot stands and swings, its arms and racket tracking as without the delay, where the first-order prediction falls
+    while standing."""
+    sm, ref = gentle
+    plain, plain_hit = _tracking(sm, ref)
+    predicted, predicted_hit = _tracking(sm, ref, delay_s=0.01)
+    res = simulate(sm, ref, run_spec(delay_s=0.01))
+    assert res.verdict.success, res.verdict
+    assert predicted < 1.2 * plain + 2e-4 and predicted_hit < plain_hit + 1e-3, (plain, predicted, plain_hit, predicted_hit)
+    first = simulate(sm, ref, run_spec(delay_s=0.01, delay_compensation="first_order")).verdict
+    assert first.cause == "fall" and first.time_s < 0, first
+
+
+def test_the_delay_predictor_holds_the_nominal_model_whatever_the_run_perturbs(gentle):
+    """The predictor's world is the controller's model (RunSpec.model, the config's physics): a run 10 % heavier on a
+    floor of mu 0.5 leaves its masses and friction nominal."""
+    from dataclasses import replace
+
+    import pybullet as p
+
+    from swingopt.stages.validate.predictor import DelayPredictor
+    from swingopt.stages.validate.world import open_world
+
+    sm, ref = gentle
+    spec = run_spec(delay_s=0.01)
+    perturbed = replace(spec, sim=replace(spec.sim, mass_scale=1.1, friction_mu=0.5))
+    with open_world(sm, ref, perturbed) as world:
+        plant_mass = world.sim.total_mass()
+    predictor = DelayPredictor.open(sm, ref, perturbed)
+    try:
+        model = predictor.sim
+        assert model.total_mass() == pytest.approx(plant_mass / 1.1, rel=1e-9)
+        assert p.getDynamicsInfo(model.floor, -1, physicsClientId=model.cid)[1] == pytest.approx(conf().validate.friction_mu)
+    finally:
+        predictor.close()
 
 
 def test_delay_compensation_applies_each_feedforward_torque_at_its_own_time(gentle):
@@ -211,7 +251,7 @@ def test_delay_compensation_applies_each_feedforward_torque_at_its_own_time(gent
 
     undelayed = joints()
     assert np.array_equal(joints(delay_s=0.005), undelayed)
-    assert np.abs(joints(delay_s=0.005, delay_compensation=False) - undelayed).max() > 1e-4
+    assert np.abs(joints(delay_s=0.005, delay_compensation="none") - undelayed).max() > 1e-4
 
 
 def test_the_small_swing_is_judged_to_slip(small, nominal):

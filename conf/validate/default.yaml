@@ -8,14 +8,15 @@ time_scale: 1.0             # 1.3 runs the same swing 30 % faster
 settle_s: 0.3               # standing in the initial key pose before the swing
 hold_s: 0.5                 # holding the final pose after it
 feedforward: true           # inverse-dynamics torques of the plan
-delay_compensation: true    # under an actuation delay d: the plan d ahead, the arms' and head's positions predicted d ahead (control.py)
+delay_compensation: model   # under an actuation delay d: the plan d ahead, the state d ahead from the nominal model
+                            # (stages/validate/predictor.py) | first_order (the arms' and head's q + q' d) | none
 feedforward_split: cone     # their ground wrench split: cone (corner forces in friction pyramids, QP) | cop (CoP near each sole centre)
 gains:                      # joint PD (stages/validate/tracking.py)
   legs: {kp: 1500.0, kd: 10.0}
   ankles: {kp: 500.0, kd: 3.0}
   torso: {kp: 2000.0, kd: 15.0}
-  arms: {frequency_hz: 10.0, damping_ratio: 1.0, min_inertia_kg_m2: 0.02, max_inertia_ratio: 1.5}   # the floor, raising no direction
-                            # beyond 1.5 x its inertia: stages/validate/tracking.py block_inertias
+  arms: {frequency_hz: 10.0, damping_ratio: 1.0, min_inertia_kg_m2: 0.02}   # the floor: stages/validate/tracking.py
+                            # block_inertias (with delay_compensation: first_order, add max_inertia_ratio: 1.5 there)
   head: {frequency_hz: 5.0, damping_ratio: 1.0, min_inertia_kg_m2: 0.0}
 stabiliser:                 # ZMP stabiliser (stages/validate/stabiliser.py)
   enabled: true

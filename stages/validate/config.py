@@ -10,6 +10,8 @@ from swingopt.stages.validate.tracking import GAIN_FORMS, GAIN_GROUPS
 
 VALIDATE_VARIANTS = ("stabiliser_off", "ball")
 """Extra runs of the validate stage beside the nominal one."""
+DELAY_COMPENSATIONS = ("model", "first_order", "none")
+"""How the controller meets its actuation delay (``validate.delay_compensation``, stages/validate/control.py)."""
 
 
 @dataclass
@@ -83,8 +85,10 @@ class ValidateConf:
     settle_s: float = number(ge=0.0, le=10.0, doc="standing in the initial key pose before the swing [s]")
     hold_s: float = number(ge=0.0, le=10.0, doc="holding the final pose after it [s]")
     feedforward: bool = flag("inverse-dynamics torques of the plan")
-    delay_compensation: bool = flag("under an actuation delay d, the command is computed for the step it acts at: the plan "
-                                    "d ahead, the mass-matrix groups' positions predicted d ahead")
+    delay_compensation: str = choice(*DELAY_COMPENSATIONS, doc="under an actuation delay d, the command is computed "
+                                     "for the step it acts at, the plan d ahead: model (the state d ahead from the "
+                                     "nominal model over the pending commands), first_order (the arms' and head's "
+                                     "positions q + q' d), none")
     feedforward_split: str = choice("cone", "cop", doc="ground wrench split of the feed-forward")
     gains: dict[str, dict[str, float]] = free(doc="joint PD gains per group: {kp, kd} or {frequency_hz, damping_ratio[, "
                                               "min_inertia_kg_m2[, max_inertia_ratio]]}")

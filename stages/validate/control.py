@@ -22,6 +22,7 @@ from swingopt.robots.rotations import matrix_to_rpy, quat_to_matrix
 from swingopt.stages.validate.ball import BallLaunch, aim
 from swingopt.stages.validate.live import LiveReference, Measured, ReferenceHook
 from swingopt.stages.validate.measure import Monitor, Recorder
+from swingopt.stages.validate.predictor import DelayPredictor
 from swingopt.stages.validate.reference import SIDES
 from swingopt.stages.validate.settings import RunSpec
 from swingopt.stages.validate.stabiliser import Sensors, Stabiliser
@@ -75,6 +76,20 @@ class ControlLoop:
         self.inertias: list[np.ndarray] = []
         self.stop_at: float | None = None
         self.next_log = spec.progress_every_s
+        # last: the one resource of the loop (a PyBullet client), closed by close()
+        self.predictor = DelayPredictor.open(sm, ref, spec) if self.pending and spec.delay_compensation == "model" else None
+
+    def close(self) -> None:
+        """Disconnect the delay predictor's world (if any; the run's own world is the caller's)."""
+        if self.predictor is not None:
+            self.predictor.close()
+            self.predictor = None
+
+    def __enter__(self) -> ControlLoop:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
 
     # ------------------------------------------------------------------ the step
     def step(self, step: int) -> bool:
@@ -118,27 +133,35 @@ class ControlLoop:
         """Stabilise (leg-reference offsets) and track (feed-forward + PD): the offsets and the desired torques.
 
         Under an actuation delay of d steps with ``delay_compensation``, the torques are those for the step they act at:
-        the plan's reference and feed-forward at step + d, and the mass-matrix groups' (arms, head) measured positions
-        predicted d ahead, q + q' d dt (their fast loops are the ones a delay destabilises; the legs' and ankles'
-        velocities under contact are too noisy to extrapolate: with every joint predicted, the 5 ms run of the
-        robust_bernstein swing at 15.36 m/s overspeeds RLEG_JOINT5 after the swing; with the plan ahead only, LARM_JOINT3
-        at 1.04 s, as without compensation; with the arms and head predicted it succeeds). The stabiliser keeps the
-        measured time."""
+        the plan's reference and feed-forward at step + d, and the feedback on the state predicted for that step:
+
+        * ``model``: every joint's position and velocity from the nominal model stepped through the d pending
+          commands (:class:`~swingopt.stages.validate.predictor.DelayPredictor`);
+        * ``first_order``: the mass-matrix groups' (arms, head) positions q + q' d dt, the rest as measured (the
+          legs' and ankles' velocities under contact are too noisy to extrapolate: with every joint predicted, the 5 ms
+          run of the robust_bernstein swing at 15.36 m/s overspeeds RLEG_JOINT5 after the swing; with the plan ahead
+          only, LARM_JOINT3 at 1.04 s, as without compensation; with the arms and head predicted it succeeds; under
+          10 ms every plan falls standing).
+
+        The stabiliser keeps the measured time and sensors."""
         ref, k = self.ref, m.k
         offsets = self.stab.offsets(k, m.sensors)
-        i, q = m.step - self.n_settle, m.q_joints
-        ahead = len(self.pending) if self.spec.delay_compensation else 0
+        i, q, qd = m.step - self.n_settle, m.q_joints, m.qd_joints
+        ahead = len(self.pending) if self.spec.delay_compensation != "none" else 0
         if ahead:
             k = min(max(i + ahead, 0), self.n_swing - 1)
-            q = q.copy()
-            for idx, _, _ in self.gains.blocks:
-                q[idx] += m.qd_joints[idx] * (ahead * self.dt)
+            if self.predictor is not None:
+                q, qd = self.predictor.predict(self.world.sim, self.pending)
+            else:
+                q = q.copy()
+                for idx, _, _ in self.gains.blocks:
+                    q[idx] += m.qd_joints[idx] * (ahead * self.dt)
         moving = 0 <= i + ahead < self.n_swing  # the plan's velocity from its start to its end (zero standing and holding)
         qd_ref = ref.qd[k, 6:] if moving else self.zeros
         tau_ff = ref.tau_ff[k] if self.spec.feedforward else self.zeros
         if m.step % self.model_every == 0:
             self.inertias = block_inertias(self.gains, self.world.sim.joint_mass_matrix_inverse(m.q_joints))
-        return offsets, tracking_torque(tau_ff, ref.q[k, 6:] + offsets, qd_ref, q, m.qd_joints, self.gains, self.inertias)
+        return offsets, tracking_torque(tau_ff, ref.q[k, 6:] + offsets, qd_ref, q, qd, self.gains, self.inertias)
 
     def actuate(self, m: Measured, tau_des: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The torques computed ``delay_s`` ago to the motors (clipped at the peaks), the push and the ball's launch."""

@@ -89,8 +89,7 @@ def simulate(sm: SwingModel, ref: Reference, spec: RunSpec, hook: ReferenceHook 
     if abs(ref.time_step_s - dt) > 1e-12:
         raise ValueError(f"reference step {ref.time_step_s} s differs from the simulation step {dt} s")
     live = LiveReference(ref)
-    with open_world(sm, live.reference, spec) as world:
-        loop = ControlLoop(sm, world, live, spec, hook)
+    with open_world(sm, live.reference, spec) as world, ControlLoop(sm, world, live, spec, hook) as loop:
         t0 = time.perf_counter()
         for step in range(loop.n_total):
             if loop.step(step):

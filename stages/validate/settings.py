@@ -125,10 +125,12 @@ class RunSpec:
     """Everything one run depends on besides the plan.
 
     Attributes (config keys of ``validate``, see config.py):
-        sim, gains, feedforward, delay_compensation, stabiliser, limits, settle_s, hold_s, stop_on_failure, tail_s,
-        progress_every_s, collision_scope, model_period_s.
+        sim, gains, feedforward, delay_compensation (``model``, ``first_order`` or ``none``), stabiliser, limits,
+        settle_s, hold_s, stop_on_failure, tail_s, progress_every_s, collision_scope, model_period_s.
 
     Attributes (the run's own):
+        model: the controller's model of the physics (the config's nominal: a run that perturbs ``sim``, as the
+            robustness cases do, leaves it), which ``delay_compensation: model`` steps through the pending commands.
         label: name of the run in log lines and artefacts.
         delay_s: actuation delay [s] (torques act this long after they are computed).
         push: optional push on the root.
@@ -141,7 +143,7 @@ class RunSpec:
     sim: SimSettings
     gains: dict[str, dict[str, float]]
     feedforward: bool
-    delay_compensation: bool
+    delay_compensation: str
     stabiliser: StabiliserGains
     limits: FailureLimits
     settle_s: float
@@ -151,6 +153,7 @@ class RunSpec:
     progress_every_s: float
     collision_scope: str
     model_period_s: float
+    model: SimSettings
     label: str
     delay_s: float
     push: Push | None
@@ -161,6 +164,6 @@ class RunSpec:
     @classmethod
     def of(cls, v: ValidateConf, label: str) -> RunSpec:
         """The nominal run of the config: no push, no delay, no ball, no least end time."""
-        return mirror(cls, v, sim=SimSettings.of(v), gains={g: dict(x) for g, x in v.gains.items()},
+        return mirror(cls, v, sim=SimSettings.of(v), model=SimSettings.of(v), gains={g: dict(x) for g, x in v.gains.items()},
                       stabiliser=mirror(StabiliserGains, v.stabiliser), limits=mirror(FailureLimits, v.limits), label=label,
                       delay_s=0.0, push=None, ball=None, ball_aim=None, min_end_s=None)

@@ -205,6 +205,24 @@ class Simulation:
         for j, v in zip(self.joints, q[6:]):
             p.resetJointState(self.body, j, float(v), 0.0, physicsClientId=self.cid)
 
+    def state(self) -> tuple[tuple, tuple, tuple, tuple, np.ndarray, np.ndarray]:
+        """The whole dynamic state, as PyBullet holds it: base COM position (3,) [m], orientation (xyzw), linear and
+        angular velocity (3,) [m/s, rad/s], world; joint positions and velocities (n_joints,) [rad, rad/s]."""
+        c = self.cid
+        pos, orn = p.getBasePositionAndOrientation(self.body, physicsClientId=c)
+        v, w = p.getBaseVelocity(self.body, physicsClientId=c)
+        qj, qdj = self.joint_state()
+        return pos, orn, v, w, qj, qdj
+
+    def set_state(self, state: tuple[tuple, tuple, tuple, tuple, np.ndarray, np.ndarray]) -> None:
+        """Put the robot in ``state`` (:meth:`state`, of this world or of another holding the same URDF)."""
+        c = self.cid
+        pos, orn, v, w, qj, qdj = state
+        p.resetBasePositionAndOrientation(self.body, pos, orn, physicsClientId=c)
+        p.resetBaseVelocity(self.body, v, w, physicsClientId=c)
+        for j, x, xd in zip(self.joints, qj, qdj):
+            p.resetJointState(self.body, j, float(x), float(xd), physicsClientId=c)
+
     def root_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """Root link frame position (3,) [m] and rotation matrix (3, 3), world."""
         pos, orn = p.getBasePositionAndOrientation(self.body, physicsClientId=self.cid)

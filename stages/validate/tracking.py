@@ -116,10 +116,13 @@ def block_inertias(gains: JointGains, mass_inverse: np.ndarray) -> list[np.ndarr
     nearly null direction, its PD no stiffness there, and the tracking error grows along it (measured on the
     Bernstein-hull robust swing: RARM_JOINT1 and 3 drifting apart from 0.9 s on, doubling every 16 ms). With
     ``max_inertia_ratio`` r no eigenvalue w is raised beyond r w (min(floor, r w)): the direction's PD frequency
-    grows by sqrt(r) at most, so that an actuation delay does not turn the stiffer direction unstable. Measured on the
-    robust_bernstein swing at velocity_limit_fraction 0.85 (15.36 m/s), with delay compensation: floor 0.02 alone
+    grows by sqrt(r) at most, so that an actuation delay does not turn the stiffer direction unstable under
+    ``delay_compensation: first_order`` (the model's prediction, the default, does not need it: the default floor is
+    uncapped). Measured on the robust_bernstein swing at velocity_limit_fraction 0.85 (15.36 m/s), with delay compensation: floor 0.02 alone
     passes mass x0.9 / x1.1 (velocity_limit on RARM_JOINT3 without it) but falls standing under a 5 ms delay; with
-    r = 1.5 it passes all three (r = 2.5: the 5 ms run overspeeds RARM_JOINT1 at 0.03 s).
+    r = 1.5 it passes all three (r = 2.5: the 5 ms run overspeeds RARM_JOINT1 at 0.03 s). The figures depend on the
+    plan: on another solve of the same preset (15.55 m/s at t_h 1.177 s) r = 1.5 fails mass x0.9 (RARM_JOINT2 at
+    6.49 rad/s), which the uncapped floor passes (that one falls standing under 5 ms), and r = 1.2 and 2 fail it too.
 
     Args:
         gains: the gains (their groups).
