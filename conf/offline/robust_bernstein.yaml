@@ -1,12 +1,15 @@
-# The fastest swing that executes under its perturbations: robust.yaml's margins (contact wrench cone at mu 0.55) with
+# A fast swing planned with margins for its perturbations: robust.yaml's margins (contact wrench cone at mu 0.55) with
 # the velocity rows at 0.85 of the limits, Eq. 12 on every piece's Bernstein coefficients (the tighter sufficient
 # condition, docs/offline.md "A tighter hull") and Eq. 13 over every pair PyBullet collides (collision_scope: all).
-# Measured 2026-12-25 (2 cores, beside another solve): verified at 1 kHz after 8 of the 12 exchange rounds, 284 s,
-# 15.35 m/s at t_h 1.467 s; PyBullet nominal 15.36 m/s, stabiliser off and with the ball a success; robustness
-# 10 of 11 with the validator's delay compensation and capped arm-inertia floor (conf/validate/default.yaml): only
-# delay 10 ms fails (falls standing, as every plan does). Velocity fraction 0.95 (robust.yaml's): 16.47 m/s but 7 of
-# 11 (mass x1.1: the sweet spot 8.3 cm off at t_h; mu 0.5: ZMP out; delay 5 ms: a sole turns 11.7 deg);
-# 0.90: 15.71 m/s, 9 of 11 (mass x0.9: RARM_JOINT3 overspeeds).
+# Measured 2026-12-25 (2 cores), from the model and key poses `swingopt 'stages=[model,keypose]'` writes:
+# verified at 1 kHz after 9 exchange rounds of the 12 allowed (rounds 3 and 4 at their 300-iteration cap), 391-412 s,
+# 15.55 m/s at t_h 1.177 s; PyBullet nominal 15.54 m/s, stabiliser off and with the ball a success; robustness 10 of
+# 11 with the validator's defaults (the model's delay prediction, conf/validate/default.yaml): only mass x1.1 fails
+# (the sweet spot 5.0 cm from the plan at t_h, the limit); with the first-order prediction and the arms' floor capped
+# at 1.5 x, 8 (mass x0.9: RARM_JOINT2 overspeeds; mass x1.1: 5.2 cm; delay 10 ms: falls standing). An earlier
+# session's solve from its own model and key poses ended in another basin: 15.35 m/s at t_h 1.467 s. Velocity
+# fraction 0.95 (robust.yaml's), on those inputs and the validator of then: 16.47 m/s, 7 of 11 (mass x1.1: the sweet
+# spot 8.3 cm off at t_h; mu 0.5: ZMP out; delay 5 ms: a sole turns 11.7 deg); 0.90: 15.71 m/s, 9 of 11.
 # Run: swingopt 'stages=[offline,validate]' offline=robust_bernstein validate.robustness.enabled=true
 defaults:
   - robust
@@ -14,4 +17,4 @@ defaults:
 
 preset: robust_bernstein
 hull: bernstein
-velocity_limit_fraction: 0.85   # 0.95 (robust.yaml's) and 0.90: faster, fewer perturbations survived (above)
+velocity_limit_fraction: 0.85   # 0.95 (robust.yaml's), 0.90: faster, fewer runs survived (above, earlier inputs)
