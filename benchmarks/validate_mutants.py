@@ -25,6 +25,11 @@ COPIED = ("pipeline", "robots", "stages", "reports", "conf", "tests", "docs", "_
 VERDICT = ("tests/test_verdict.py",)
 LIVE = ("tests/test_validate_live.py",)
 STAGE_REPORT = ("tests/test_validate_stage.py::test_stage_writes_the_documented_artefact_and_report",)
+PREDICTOR = ("tests/test_validate_sim.py::test_the_delay_predictor_is_the_nominal_plants_own_future",)
+STAGE_DELAY = ("tests/test_validate_stage.py::test_the_model_delay_predictor_stands_and_swings_under_10_ms",
+               "tests/test_validate_stage.py::test_the_delay_predictor_holds_the_nominal_model_whatever_the_run_perturbs")
+SLOW = (STAGE_REPORT, STAGE_DELAY)
+"""The test sets that run the offline stage (minutes): only with ``--slow``."""
 MUTANTS: dict[tuple[str, ...], list[tuple[str, str, str, str]]] = {
     # the tests that must catch them: [(name, file, old text, new text)]
     VERDICT: [
@@ -61,6 +66,17 @@ MUTANTS: dict[tuple[str, ...], list[tuple[str, str, str, str]]] = {
         ("window's QP samples do not bracket it", "stages/validate/reference.py",
          'lo = grid[int(np.searchsorted(grid, first, side="right")) - 1]',
          'lo = grid[min(int(np.searchsorted(grid, first, side="left")), len(grid) - 1)]'),
+    ],
+    PREDICTOR: [
+        ("the predictor skips a pending command", "stages/validate/predictor.py", "        for tau in pending:\n",
+         "        for tau in list(pending)[1:]:\n"),
+    ],
+    STAGE_DELAY: [  # slow: the tests run the offline stage
+        ("the model's prediction unused", "stages/validate/control.py",
+         "                q, qd = self.predictor.predict(self.world.sim, self.pending)\n",
+         "                self.predictor.predict(self.world.sim, self.pending)\n"),
+        ("the predictor's world takes the run's physics", "stages/validate/predictor.py",
+         "replace(spec, sim=spec.model, ball=None, push=None)", "replace(spec, ball=None, push=None)"),
     ],
     STAGE_REPORT: [  # slow: the test runs the offline stage
         ("an attribute error in the report's ball section", "stages/validate/report.py", "b.spec.mass_kg * 1000", "b.spec.mass * 1000"),
@@ -108,7 +124,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--slow", action="store_true", help="also the mutants whose tests run the offline stage")
     parser.add_argument("--only", help="run the mutants whose name contains this")
     args = parser.parse_args(argv)
-    todo = [(tests, m) for tests, mutants in MUTANTS.items() if args.slow or tests != STAGE_REPORT
+    todo = [(tests, m) for tests, mutants in MUTANTS.items() if args.slow or tests not in SLOW
             for m in mutants if args.only is None or args.only in m[0]]
     base = scratch_copy()
     survived = []
