@@ -27,7 +27,8 @@ LIVE = ("tests/test_validate_live.py",)
 STAGE_REPORT = ("tests/test_validate_stage.py::test_stage_writes_the_documented_artefact_and_report",)
 PREDICTOR = ("tests/test_validate_sim.py::test_the_delay_predictor_is_the_nominal_plants_own_future",)
 STAGE_DELAY = ("tests/test_validate_stage.py::test_the_model_delay_predictor_stands_and_swings_under_10_ms",
-               "tests/test_validate_stage.py::test_the_delay_predictor_holds_the_nominal_model_whatever_the_run_perturbs")
+               "tests/test_validate_stage.py::test_the_delay_predictor_holds_the_nominal_model_whatever_the_run_perturbs",
+               "tests/test_validate_stage.py::test_a_heavier_robot_meets_a_controller_sized_on_the_nominal_masses")
 SLOW = (STAGE_REPORT, STAGE_DELAY)
 """The test sets that run the offline stage (minutes): only with ``--slow``."""
 MUTANTS: dict[tuple[str, ...], list[tuple[str, str, str, str]]] = {
@@ -68,14 +69,16 @@ MUTANTS: dict[tuple[str, ...], list[tuple[str, str, str, str]]] = {
          'lo = grid[min(int(np.searchsorted(grid, first, side="left")), len(grid) - 1)]'),
     ],
     PREDICTOR: [
-        ("the predictor skips a pending command", "stages/validate/predictor.py", "        for tau in pending:\n",
+        ("the predictor skips a pending command", "stages/validate/controller_model.py", "        for tau in pending:\n",
          "        for tau in list(pending)[1:]:\n"),
     ],
     STAGE_DELAY: [  # slow: the tests run the offline stage
         ("the model's prediction unused", "stages/validate/control.py",
-         "                q, qd = self.predictor.predict(self.world.sim, self.pending)\n",
-         "                self.predictor.predict(self.world.sim, self.pending)\n"),
-        ("the predictor's world takes the run's physics", "stages/validate/predictor.py",
+         "                q, qd = self.model.predict(self.world.sim, self.pending)\n",
+         "                self.model.predict(self.world.sim, self.pending)\n"),
+        ("the PD's mass matrix from the plant", "stages/validate/control.py",
+         "            model = self.model if self.model is not None else self.world.sim\n", "            model = self.world.sim\n"),
+        ("the predictor's world takes the run's physics", "stages/validate/controller_model.py",
          "replace(spec, sim=spec.model, ball=None, push=None)", "replace(spec, ball=None, push=None)"),
     ],
     STAGE_REPORT: [  # slow: the test runs the offline stage

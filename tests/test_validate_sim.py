@@ -231,9 +231,9 @@ def _prediction_error(sm, q0, soles, **plant_settings) -> tuple[float, float]:
     """A plant stands 50 steps in q0, then 10 pending commands (random torques about the standing ones) act on it;
     the nominal model's prediction of its joint positions after them against where it went: (the largest error, the
     largest joint motion over the 10 steps) [rad]."""
-    from swingopt.stages.validate.predictor import DelayPredictor
+    from swingopt.stages.validate.controller_model import ControllerModel
 
-    plant, model = _sim(sm, **plant_settings), DelayPredictor(_sim(sm))
+    plant, model = _sim(sm, **plant_settings), ControllerModel(_sim(sm))
     try:
         _hold(plant, sm, q0, soles, 50)
         start, _ = plant.joint_state()

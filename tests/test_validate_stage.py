@@ -208,13 +208,14 @@ def test_the_model_delay_predictor_stands_and_swings_under_10_ms(gentle):
 
 
 def test_the_delay_predictor_holds_the_nominal_model_whatever_the_run_perturbs(gentle):
-    """The predictor's world is the controller's model (RunSpec.model, the config's physics): a run 10 % heavier on a
-    floor of mu 0.5 leaves its masses and friction nominal."""
+    """The controller's model (RunSpec.model, the config's physics; its mass matrix sizes the PD, its steps predict the
+    delayed state) stays nominal whatever the run perturbs: a run 10 % heavier on a floor of mu 0.5 leaves its masses
+    (and so its mass matrix) and friction nominal."""
     from dataclasses import replace
 
     import pybullet as p
 
-    from swingopt.stages.validate.predictor import DelayPredictor
+    from swingopt.stages.validate.controller_model import ControllerModel
     from swingopt.stages.validate.world import open_world
 
     sm, ref = gentle
@@ -222,13 +223,40 @@ def test_the_delay_predictor_holds_the_nominal_model_whatever_the_run_perturbs(g
     perturbed = replace(spec, sim=replace(spec.sim, mass_scale=1.1, friction_mu=0.5))
     with open_world(sm, ref, perturbed) as world:
         plant_mass = world.sim.total_mass()
-    predictor = DelayPredictor.open(sm, ref, perturbed)
+    predictor = ControllerModel.open(sm, ref, perturbed)
     try:
         model = predictor.sim
         assert model.total_mass() == pytest.approx(plant_mass / 1.1, rel=1e-9)
         assert p.getDynamicsInfo(model.floor, -1, physicsClientId=model.cid)[1] == pytest.approx(conf().validate.friction_mu)
     finally:
         predictor.close()
+
+
+def test_a_heavier_robot_meets_a_controller_sized_on_the_nominal_masses(gentle):
+    """Under mass x1.1 the arms' and head's PD takes its inertias from the controller's model (the nominal masses,
+    whose inverse mass matrix is 1.1 times the plant's), not from the plant."""
+    from dataclasses import replace
+
+    from swingopt.stages.validate.control import ControlLoop
+    from swingopt.stages.validate.live import LiveReference
+    from swingopt.stages.validate.tracking import block_inertias
+    from swingopt.stages.validate.world import open_world
+
+    sm, ref = gentle
+    spec = run_spec()
+    heavy = replace(spec, sim=replace(spec.sim, mass_scale=1.1))
+    with open_world(sm, ref, heavy) as world, ControlLoop(sm, world, LiveReference(ref), heavy, None) as loop:
+        loop.step(0)
+        q, _ = world.sim.joint_state()
+        assert loop.model is not None
+        model_inv, plant_inv = loop.model.joint_mass_matrix_inverse(q), world.sim.joint_mass_matrix_inverse(q)
+        assert np.allclose(model_inv, 1.1 * plant_inv, rtol=1e-6, atol=1e-9)  # the model's masses are 1/1.1 of the plant's
+        nominal, plant = block_inertias(loop.gains, model_inv), block_inertias(loop.gains, plant_inv)
+        assert len(loop.inertias) == len(nominal) == 2
+        assert all(np.array_equal(u, n) for u, n in zip(loop.inertias, nominal))
+        assert not any(np.allclose(u, o, rtol=1e-3) for u, o in zip(loop.inertias, plant))
+    with open_world(sm, ref, spec) as world, ControlLoop(sm, world, LiveReference(ref), spec, None) as loop:
+        assert loop.model is None  # the nominal run's plant is the model: no second world
 
 
 def test_delay_compensation_applies_each_feedforward_torque_at_its_own_time(gentle):

@@ -9,7 +9,7 @@ settle_s: 0.3               # standing in the initial key pose before the swing
 hold_s: 0.5                 # holding the final pose after it
 feedforward: true           # inverse-dynamics torques of the plan
 delay_compensation: model   # under an actuation delay d: the plan d ahead, the state d ahead from the nominal model
-                            # (stages/validate/predictor.py) | first_order (the arms' and head's q + q' d) | none
+                            # (stages/validate/controller_model.py) | first_order (the arms' and head's q + q' d) | none
 feedforward_split: cone     # their ground wrench split: cone (corner forces in friction pyramids, QP) | cop (CoP near each sole centre)
 gains:                      # joint PD (stages/validate/tracking.py)
   legs: {kp: 1500.0, kd: 10.0}

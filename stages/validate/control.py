@@ -20,9 +20,9 @@ import pybullet as p
 from swingopt.robots.loader import SwingModel
 from swingopt.robots.rotations import matrix_to_rpy, quat_to_matrix
 from swingopt.stages.validate.ball import BallLaunch, aim
+from swingopt.stages.validate.controller_model import ControllerModel
 from swingopt.stages.validate.live import LiveReference, Measured, ReferenceHook
 from swingopt.stages.validate.measure import Monitor, Recorder
-from swingopt.stages.validate.predictor import DelayPredictor
 from swingopt.stages.validate.reference import SIDES
 from swingopt.stages.validate.settings import RunSpec
 from swingopt.stages.validate.stabiliser import Sensors, Stabiliser
@@ -76,14 +76,17 @@ class ControlLoop:
         self.inertias: list[np.ndarray] = []
         self.stop_at: float | None = None
         self.next_log = spec.progress_every_s
-        # last: the one resource of the loop (a PyBullet client), closed by close()
-        self.predictor = DelayPredictor.open(sm, ref, spec) if self.pending and spec.delay_compensation == "model" else None
+        # last: the one resource of the loop (a PyBullet client), closed by close(): the controller's own model where
+        # the run's physics differ from it (its PD's mass matrix) or it predicts the state under the delay
+        self.predicts = bool(self.pending) and spec.delay_compensation == "model"
+        masses = spec.sim.mass_scale != spec.model.mass_scale
+        self.model = ControllerModel.open(sm, ref, spec) if self.predicts or masses else None
 
     def close(self) -> None:
-        """Disconnect the delay predictor's world (if any; the run's own world is the caller's)."""
-        if self.predictor is not None:
-            self.predictor.close()
-            self.predictor = None
+        """Disconnect the controller model's world (if any; the run's own world is the caller's)."""
+        if self.model is not None:
+            self.model.close()
+            self.model = None
 
     def __enter__(self) -> ControlLoop:
         return self
@@ -136,22 +139,23 @@ class ControlLoop:
         the plan's reference and feed-forward at step + d, and the feedback on the state predicted for that step:
 
         * ``model``: every joint's position and velocity from the nominal model stepped through the d pending
-          commands (:class:`~swingopt.stages.validate.predictor.DelayPredictor`);
+          commands (:class:`~swingopt.stages.validate.controller_model.ControllerModel`);
         * ``first_order``: the mass-matrix groups' (arms, head) positions q + q' d dt, the rest as measured (the
           legs' and ankles' velocities under contact are too noisy to extrapolate: with every joint predicted, the 5 ms
           run of the robust_bernstein swing at 15.36 m/s overspeeds RLEG_JOINT5 after the swing; with the plan ahead
           only, LARM_JOINT3 at 1.04 s, as without compensation; with the arms and head predicted it succeeds; under
           10 ms every plan falls standing).
 
-        The stabiliser keeps the measured time and sensors."""
+        The stabiliser keeps the measured time and sensors. The mass-matrix groups' inertias are the controller
+        model's (the plant's where the two are the same physics) at the measured posture."""
         ref, k = self.ref, m.k
         offsets = self.stab.offsets(k, m.sensors)
         i, q, qd = m.step - self.n_settle, m.q_joints, m.qd_joints
         ahead = len(self.pending) if self.spec.delay_compensation != "none" else 0
         if ahead:
             k = min(max(i + ahead, 0), self.n_swing - 1)
-            if self.predictor is not None:
-                q, qd = self.predictor.predict(self.world.sim, self.pending)
+            if self.predicts and self.model is not None:
+                q, qd = self.model.predict(self.world.sim, self.pending)
             else:
                 q = q.copy()
                 for idx, _, _ in self.gains.blocks:
@@ -160,7 +164,8 @@ class ControlLoop:
         qd_ref = ref.qd[k, 6:] if moving else self.zeros
         tau_ff = ref.tau_ff[k] if self.spec.feedforward else self.zeros
         if m.step % self.model_every == 0:
-            self.inertias = block_inertias(self.gains, self.world.sim.joint_mass_matrix_inverse(m.q_joints))
+            model = self.model if self.model is not None else self.world.sim
+            self.inertias = block_inertias(self.gains, model.joint_mass_matrix_inverse(m.q_joints))
         return offsets, tracking_torque(tau_ff, ref.q[k, 6:] + offsets, qd_ref, q, qd, self.gains, self.inertias)
 
     def actuate(self, m: Measured, tau_des: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
