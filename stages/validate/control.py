@@ -144,7 +144,7 @@ class ControlLoop:
           legs' and ankles' velocities under contact are too noisy to extrapolate: with every joint predicted, the 5 ms
           run of the robust_bernstein swing at 15.36 m/s overspeeds RLEG_JOINT5 after the swing; with the plan ahead
           only, LARM_JOINT3 at 1.04 s, as without compensation; with the arms and head predicted it succeeds; under
-          10 ms every plan falls standing).
+          10 ms every plan tried fails standing).
 
         The stabiliser keeps the measured time and sensors. The mass-matrix groups' inertias are the controller
         model's (the plant's where the two are the same physics) at the measured posture."""

@@ -130,7 +130,8 @@ class RunSpec:
 
     Attributes (the run's own):
         model: the controller's model of the physics (the config's nominal: a run that perturbs ``sim``, as the
-            robustness cases do, leaves it), which ``delay_compensation: model`` steps through the pending commands.
+            robustness cases do, leaves it): its mass matrix sizes the PD's mass-matrix groups, and
+            ``delay_compensation: model`` steps it through the pending commands (controller_model.py).
         label: name of the run in log lines and artefacts.
         delay_s: actuation delay [s] (torques act this long after they are computed).
         push: optional push on the root.
