@@ -11,7 +11,6 @@ from swingopt.pipeline.config import to_plain
 from swingopt.pipeline.errors import ArtefactError, ConfigError
 from swingopt.pipeline.registry import load_registry
 from swingopt.pipeline.stage import Hook
-from swingopt.reports.builder import build_report
 from swingopt.reports.config import ReportConf
 
 
@@ -51,6 +50,9 @@ class ReportHook(Hook):
         """Build the report; return ``{"report": path}``."""
         if not conf.report.enabled:
             return {}
+        # lazy: the builder imports every section (torch, matplotlib, plotly: 2.4 s), which bad input must not wait for
+        from swingopt.reports.builder import build_report
+
         path = build_report(Path(run_dir), Path(run_dir) / conf.report.filename, include=[Path(p) for p in conf.report.include],
                             run_config=to_plain(conf))
         log.info("report: %s", path)

@@ -109,4 +109,4 @@ def test_fuzz_sample_through_the_command_exits_2_fast_naming_the_key(tmp_path: P
     assert proc.returncode == 2, proc.stderr
     assert override.split("=")[0] in proc.stderr
     assert not list(run.glob("*.mcap")) if run.exists() else True
-    assert elapsed < 15, elapsed  # process start, imports and composition; the checks themselves take milliseconds
+    assert elapsed < 5, elapsed  # issue 12's bound: process start, imports and composition (0.8-1.0 s measured here)
