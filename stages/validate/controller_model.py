@@ -3,7 +3,7 @@ act on under an actuation delay (a Smith predictor).
 
 A second PyBullet world holds the controller's nominal model of the robot and the floor (the plan's URDF at mass
 scale 1, the config's friction, the same self-collision filter: :attr:`~swingopt.stages.validate.settings.RunSpec.model`).
-A run opens it when the controller needs it, i.e. when the run's physics differ from the model's or its delay is
+A run opens it when the controller needs it, i.e. when the run's masses differ from the model's or its delay is
 met with ``validate.delay_compensation: model``:
 
 * **mass matrix**: the mass-matrix groups' PD (arms, head: stages/validate/tracking.py) takes its inertias from the
@@ -20,7 +20,7 @@ met with ``validate.delay_compensation: model``:
 
 Measured on the robust_bernstein swing (15.55 m/s at t_h 1.177 s). The mass matrix: the plant's or the model's
 give the same verdicts under mass x0.9 / x1.1 (the sweet spot 1.8 / 5.1 cm from the plan at t_h with the
-model's, 2.0 / 5.0 with the plant's). The prediction: the first-order prediction (the arms' and head's
+model's, 1.9 / 5.0 with the plant's). The prediction: the first-order prediction (the arms' and head's
 q + q' d) falls standing under 10 ms (as every plan did, also with each gain set tried: legs kd up to 40 or kp
 400-800, torso kd up to 60, arms at 3-7.5 Hz, the legs as a 4 Hz mass-matrix group); with this
 predictor the 10 ms run succeeds at 15.54 m/s with the sweet spot 1.1 mm from the plan at t_h (1.09 mm undelayed),
