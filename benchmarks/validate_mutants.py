@@ -77,7 +77,7 @@ MUTANTS: dict[tuple[str, ...], list[tuple[str, str, str, str]]] = {
          "                q, qd = self.model.predict(self.world.sim, self.pending)\n",
          "                self.model.predict(self.world.sim, self.pending)\n"),
         ("the PD's mass matrix from the plant", "stages/validate/control.py",
-         "            model = self.model if self.model is not None else self.world.sim\n", "            model = self.world.sim\n"),
+         "            model = self.model.sim if self.model is not None else self.world.sim\n", "            model = self.world.sim\n"),
         ("the predictor's world takes the run's physics", "stages/validate/controller_model.py",
          "replace(spec, sim=spec.model, ball=None, push=None)", "replace(spec, ball=None, push=None)"),
     ],

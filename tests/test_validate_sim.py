@@ -228,7 +228,7 @@ def test_a_bad_inertia_floor_is_refused_naming_the_key(group, gains, key):
 
 
 def _prediction_error(sm, q0, soles, **plant_settings) -> tuple[float, float]:
-    """A plant stands 50 steps in q0, then 10 pending commands (random torques about the standing ones) act on it;
+    """A plant stands 50 steps in q0, then 10 pending commands (random torques, N(0, 20 N m) per joint) act on it;
     the nominal model's prediction of its joint positions after them against where it went: (the largest error, the
     largest joint motion over the 10 steps) [rad]."""
     from swingopt.stages.validate.controller_model import ControllerModel
@@ -252,8 +252,8 @@ def _prediction_error(sm, q0, soles, **plant_settings) -> tuple[float, float]:
 
 def test_the_delay_predictor_is_the_nominal_plants_own_future(swing_model, standing):
     """validate.delay_compensation: model: the controller's nominal model, put in the plant's measured state and stepped
-    through the pending commands, ends where the plant ends after them (the same equations; they part only through
-    the contact solver's warm start: measured 1.8 mrad in the loaded right leg against 133 mrad of motion), and is
+    through the pending commands, ends where the plant ends after them (the same equations; measured 1.8 mrad apart, in
+    the loaded right leg, against 133 mrad of motion), and is
     the nominal model, not the plant: a plant 10 % heavier goes elsewhere (12.1 mrad from the prediction)."""
     q0, soles = standing
     err, moved = _prediction_error(swing_model, q0, soles)

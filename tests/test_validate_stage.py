@@ -249,7 +249,7 @@ def test_a_heavier_robot_meets_a_controller_sized_on_the_nominal_masses(gentle):
         loop.step(0)
         q, _ = world.sim.joint_state()
         assert loop.model is not None
-        model_inv, plant_inv = loop.model.joint_mass_matrix_inverse(q), world.sim.joint_mass_matrix_inverse(q)
+        model_inv, plant_inv = loop.model.sim.joint_mass_matrix_inverse(q), world.sim.joint_mass_matrix_inverse(q)
         assert np.allclose(model_inv, 1.1 * plant_inv, rtol=1e-6, atol=1e-9)  # the model's masses are 1/1.1 of the plant's
         nominal, plant = block_inertias(loop.gains, model_inv), block_inertias(loop.gains, plant_inv)
         assert len(loop.inertias) == len(nominal) == 2

@@ -164,7 +164,7 @@ class ControlLoop:
         qd_ref = ref.qd[k, 6:] if moving else self.zeros
         tau_ff = ref.tau_ff[k] if self.spec.feedforward else self.zeros
         if m.step % self.model_every == 0:
-            model = self.model if self.model is not None else self.world.sim
+            model = self.model.sim if self.model is not None else self.world.sim
             self.inertias = block_inertias(self.gains, model.joint_mass_matrix_inverse(m.q_joints))
         return offsets, tracking_torque(tau_ff, ref.q[k, 6:] + offsets, qd_ref, q, qd, self.gains, self.inertias)
 

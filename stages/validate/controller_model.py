@@ -15,8 +15,8 @@ met with ``validate.delay_compensation: model``:
   state is what the feedback acts on: where the robot will be when the command lands, so the loop keeps the phase
   margin it has without the delay. The plant and the model differ by whatever the run perturbs (mass scale,
   friction, a push); under a delay alone they are the same equations, and the prediction is the plant's own future
-  up to the contact solver's warm start (1.8 mrad in a loaded leg after 10 steps that move the joints up to
-  133 mrad: tests/test_validate_sim.py).
+  to 1.8 mrad in a loaded leg after 10 steps that move the joints up to 133 mrad (tests/test_validate_sim.py; the two
+  worlds' contact solutions part after the copy, even from rest, by an amount this session did not trace further).
 
 Measured on the robust_bernstein swing (15.55 m/s at t_h 1.177 s). The mass matrix: the plant's or the model's
 give the same verdicts under mass x0.9 / x1.1 (the sweet spot 1.8 / 5.1 cm from the plan at t_h with the
@@ -42,7 +42,8 @@ from swingopt.stages.validate.world import World, open_world
 
 
 class ControllerModel:
-    """A world of the controller's nominal model: its mass matrix, and its state stepped through the pending commands.
+    """A world of the controller's nominal model: its mass matrix (``sim.joint_mass_matrix_inverse``), and its state
+    stepped through the pending commands.
 
     Args:
         model: the model's simulation (the robot holding the plant's URDF and joint order).
@@ -58,11 +59,6 @@ class ControllerModel:
         self-collision pairs chosen from the plan's key poses as in the run's own world."""
         world = open_world(sm, ref, replace(spec, sim=spec.model, ball=None, push=None))
         return cls(world.sim, world)
-
-    def joint_mass_matrix_inverse(self, qj: np.ndarray) -> np.ndarray:
-        """The model's joint block of the inverse floating-base mass matrix at joint positions ``qj`` (n_joints,)
-        [1/(kg m^2)] (:meth:`~swingopt.stages.validate.simulation.Simulation.joint_mass_matrix_inverse`)."""
-        return self.sim.joint_mass_matrix_inverse(qj)
 
     def predict(self, plant: Simulation, pending: Iterable[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
         """The joint positions and velocities (n_joints,) [rad, rad/s] after the ``pending`` torques (each (n_joints,)
