@@ -45,7 +45,7 @@ def test_registry_builds_the_families_the_config_switches_on(setup, swing_model)
     """Each family is built from its config keys: off keys give no family, the sole family stays as a soft check."""
     prob, _, keys, soles, _ = setup
     assert [f.name for f in prob.families] == ["joint_position", "joint_velocity", "hit_pose", "sole", "zmp", "collision"]
-    assert len({cls.name for cls in FAMILIES}) == len(FAMILIES) == 10
+    assert len({cls.name for cls in FAMILIES}) == len(FAMILIES) == 11
     off = conf("offline=paper", "offline.grid_rate_hz=2.0", "offline.zmp=false", "offline.collision=false", "offline.soles=false",
                "offline.contact_wrench_mu=0.7").offline
     p2 = build_problem(swing_model, keys, soles, off)

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from swingopt.pipeline.errors import ConfigError
-from swingopt.pipeline.schema import choice, flag, free, integer, number, numbers, text
+from swingopt.pipeline.schema import choice, flag, free, integer, number, numbers, text, texts
 from swingopt.stages.offline.backends import backend_names
 
 
@@ -59,6 +59,10 @@ class OfflineConf:
     yaw_moment: bool = flag("beyond the paper: |yaw moment of each sole| <= mu f_z rho (needs friction_mu)")
     contact_wrench_mu: float | None = number(gt=0.0, le=2.0, nullable=True,
                                              doc="beyond the paper: the soles' contact wrench cone at this mu")
+    floor_clearance_m: float | None = number(ge=0.0, le=0.5, nullable=True,
+                                             doc="beyond the paper: the collision boxes of floor_links at least this high above the "
+                                                 "floor [m] (null: no floor rows)")
+    floor_links: list[str] = texts(doc="the links floor_clearance_m keeps above the floor (links with collision boxes)")
     solver: str = text(doc="main NLP solver (docs/solver_choice.md)")
     refine_solver: str = text(doc="solver of the exchange re-solves")
     max_iterations: int = integer(ge=1, le=100000, doc="iterations per solve")

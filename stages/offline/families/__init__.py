@@ -12,6 +12,7 @@ from __future__ import annotations
 from swingopt.stages.offline.families.base import BuildContext, DenseSwing, Family, FamilyEval
 from swingopt.stages.offline.families.collision import Collision
 from swingopt.stages.offline.families.contact import ContactWrench, Friction, Torque, YawMoment
+from swingopt.stages.offline.families.floor import FloorClearance
 from swingopt.stages.offline.families.hit_pose import HitPose
 from swingopt.stages.offline.families.limits import JointPosition, JointVelocity
 from swingopt.stages.offline.families.sole import Sole
@@ -20,7 +21,7 @@ from swingopt.stages.offline.families.zmp import Zmp
 __all__ = ["FAMILIES", "BuildContext", "DenseSwing", "Family", "FamilyEval", "build_families"]
 
 FAMILIES: tuple[type[Family], ...] = (
-    JointPosition, JointVelocity, HitPose, Sole, Zmp, Collision, Torque, Friction, YawMoment, ContactWrench,
+    JointPosition, JointVelocity, HitPose, Sole, Zmp, Collision, FloorClearance, Torque, Friction, YawMoment, ContactWrench,
 )
 """Every family, in NLP row order (linear rows, then per-sample rows) and verification order."""
 
