@@ -410,9 +410,10 @@ def test_the_pairs_the_offline_nlp_joined_are_the_balance_rows_pairs_too(ctx):
 
 
 def test_a_plan_without_per_sample_families_is_modified_on_the_limit_rows_alone(ctx):
-    """offline.zmp=false, collision=false, no contact wrench cone (as the pattern tests' small problem): no per-sample row; the method
-    prepares and updates on the joint-limit rows (regression: the reduced matrix of zero rows)."""
-    bare = replace(ctx, plan=replace(ctx.plan), conf=conf("offline.zmp=false", "offline.collision=false", "offline.contact_wrench_mu=null"))
+    """offline.zmp=false, collision=false, no contact wrench cone, no floor links (as the pattern tests' small problem): no
+    per-sample row; the method prepares and updates on the joint-limit rows (regression: the reduced matrix of zero rows)."""
+    bare = replace(ctx, plan=replace(ctx.plan), conf=conf("offline.zmp=false", "offline.collision=false", "offline.contact_wrench_mu=null",
+                                                          "offline.floor_links=[]"))
     # (a plan object of its own: the linearised rows are shared per plan object, shared_model)
     mod = _fresh(bare)
     assert len(mod.model.rows.samples.values) == 0
@@ -421,3 +422,40 @@ def test_a_plan_without_per_sample_families_is_modified_on_the_limit_rows_alone(
     assert res.status == "applied" and res.qp_status == "optimal"
     assert np.linalg.norm(res.planned.position - (ctx.plan.hit_position + np.array([0.0, 0.0, -0.02]))) < 1e-3
 
+
+
+def test_the_floor_rows_stop_a_racket_sent_towards_the_floor(swing_model, ctx, monkeypatch):
+    """The floor family's rows (3 racket boxes, refined to 250 Hz around t_h) are in the balance QP: with the floor
+    raised to 1 cm below the racket's lowest corner at t_h, a target 2 cm lower is met only in part (a floor row among
+    the certificate's blockers) and the exact floor rows of the new plan stay within 1 mm of the first-order bound;
+    without the raised floor the same step is met exactly."""
+    import swingopt.stages.online.balance_rows as balance_rows
+
+    lr = _fresh(ctx).model.rows
+    floor = lr.samples.family == "floor"
+    assert floor.sum() > 100 and all(str(lab).startswith("floor: RACKET box") for lab in lr.samples.labels[floor])
+    spacing = np.diff(np.unique(lr.samples.times[floor]))
+    assert np.median(spacing) == pytest.approx(1.0 / balance_rows.FAST_GRID_RATE_HZ, abs=1e-9)
+    assert spacing.min() > 1e-3  # the 20 Hz grid's times are not repeated by the refinement (no duplicate rows)
+    fam = next(f for f in lr.problem.families if f.name == "floor")
+    t_h = torch.tensor([ctx.plan.hit_time], dtype=DT)
+    with torch.no_grad():
+        lowest = float(fam.heights(ctx.plan.spline.evaluate(torch.as_tensor(np.array(ctx.plan.ctrl)), t_h)).min()) + fam.clearance_m
+    goal = Target(ctx.plan.hit_position + np.array([0.0, 0.0, -0.02]), ctx.plan.hit_normal)
+
+    def fresh_context() -> ModifierContext:  # a new plan object: the linearised rows are built per plan
+        return replace(ctx, plan=load_plan(swing_model, gentle_spline(swing_model, np.array(ctx.plan.ctrl)[0], n_ctrl=14, hit_time_s=HIT), 1.0))
+
+    free = make_modifier("balance", fresh_context()).update(0.6, goal)
+    assert free.status == "applied" and free.qp_status == "optimal"
+    monkeypatch.setitem(balance_rows.ONLINE_MARGINS, "floor_clearance_m", lowest - 0.01)
+    mod = make_modifier("balance", fresh_context())
+    assert isinstance(mod, BalanceModifier)
+    res = mod.update(0.6, goal)
+    assert res.status == "applied" and res.qp_status == "partial"
+    assert any(name.startswith("floor: RACKET") for name, _ in mod.last_blockers)
+    rows = mod.model.rows
+    later = (rows.samples.family == "floor") & (rows.samples.times > 0.6)  # the rows the update plans (after t_c)
+    before, after = rows.exact_samples(np.array(ctx.plan.ctrl))[later], rows.exact_samples(np.array(mod.ctrl))[later]
+    assert (after >= np.minimum(before, 0.0) - 1e-3).all()  # none crosses the raised floor (nor gets worse below it)
+    assert after.min() < 0.005  # the floor is what held the step

@@ -19,7 +19,7 @@ Each update at t_c, for the target (r, n):
    linearised (equalities: a Newton step per update, whose residual the next update corrects), and the normal speed
    at t_h at least :data:`SPEED_FLOOR` of the unmodified plan's (linearised too: a plan that fell below it is brought
    back);
-2. the constraint rows (:mod:`.balance_rows`): the per-sample families' rows (ZMP, collision, contact wrench, ...)
+2. the constraint rows (:mod:`.balance_rows`): the per-sample families' rows (ZMP, collision, floor, contact wrench, ...)
    linearised around the offline plan in :meth:`BalanceModifier.prepare`, their values at the current plan
    c + J (Z_k - Z_ref), and the joint limits on the Bernstein coefficients (linear); only the rows after t_c. Each row
    must end at least min(its value, :data:`HEADROOM`): a row already below it may not get worse;
@@ -72,7 +72,7 @@ from swingopt.stages.online.plan import HitState, SwingPlan
 
 BALANCE_GROUPS = ("torso", "right_arm", "left_arm")
 """robot.yaml groups whose joints the method changes (with the racket arm)."""
-SCREEN = {"zmp": 0.02, "collision": 0.02, "contact_wrench": 0.05, "sole": 1.0, "torque": 50.0, "friction": 100.0,
+SCREEN = {"zmp": 0.02, "collision": 0.02, "floor": 0.05, "contact_wrench": 0.05, "sole": 1.0, "torque": 50.0, "friction": 100.0,
           "yaw_moment": 10.0, "joint_position": 0.1, "joint_velocity": 0.6}
 """A row whose value at the current plan is above this stays out of the QP [its family's unit]; the check after the
 solve brings it back if the step violates it."""
@@ -101,10 +101,14 @@ CHECK_TOLERANCE = 1e-7
 """A row counts as violated below its requirement by more than this."""
 MOVABLE = 1e-9
 """A row whose reduced Jacobian is below this everywhere cannot move (e.g. theta(t_f), fixed by Eq. 10): left out."""
-TASK_PENALTY = 1e3
+TASK_PENALTY = 1e2
 """When no step meets the task: the step that minimises this times sum_i (r_i / tolerance_i)^2 plus the objective,
 the residuals r_i of the sweet spot and the normal scaled by the case's tolerances (``online.hit_tolerance_m``,
-``online.normal_tolerance_deg``): the closest the constraints allow (qp_status ``partial``)."""
+``online.normal_tolerance_deg``): the closest the constraints allow (qp_status ``partial``). The stiffer the penalty, the
+longer DAQP's dual active set takes (its task rows become nearly hard against the rows that block them: the slowest
+solves of paper_cwc's balance sweep took 500-700 iterations at 1e3 from a working set a row or two short of the
+optimum's); at 1e2 the sweep's slowest update fell from 16.6 to 6.8 ms and the rates did not shrink (+x 0.22 -> 0.28,
+-x 0.11 -> 0.13, +z and -z the same; 1e1 lost +z: 0.48)."""
 SOFT_AFTER_PARTIAL = True
 """After an update that met its task only in part, the next starts with the penalty QP (the target moves on: its task
 is out of reach as well), saving the solves that find the exact QP infeasible."""
@@ -456,8 +460,8 @@ class BalanceModifier:
             a = ub.rows.matrix(sel, self._samples)
             movable = np.flatnonzero(np.abs(a).max(1) > MOVABLE) if a.shape[0] else np.zeros(0, int)
             rows = sel[movable]
-            qp = replace(base, ineq_matrix=np.vstack([a[movable], base.ineq_matrix]), ineq_rhs=np.r_[need[rows], base.ineq_rhs],
-                         ineq_hint=np.r_[hint[rows], np.zeros(len(base.ineq_rhs), bool)], box_hint=box)
+            qp = replace(base, ineq_matrix=np.vstack([a[movable], base.ineq_matrix]), ineq_rhs=np.concatenate((need[rows], base.ineq_rhs)),
+                         ineq_hint=np.concatenate((hint[rows], np.zeros(len(base.ineq_rhs), bool))), box_hint=box)
             sol = self.qp.solve(qp)
             self._last_qp = (qp, rows)
             if sol.status != "optimal" or sol.y is None:
@@ -471,8 +475,7 @@ class BalanceModifier:
             hint = np.zeros_like(hint)
             hint[rows[self._binding(sol, len(rows), len(qp.eq_rhs))]] = True
             if sol.dual is not None:
-                upper, lower = np.split(sol.dual[len(qp.eq_rhs) + len(qp.ineq_rhs):], 2)
-                box = np.sign(upper - lower).astype(int) * (np.maximum(upper, lower) > 1e-12)
+                box = _box_signs(sol.dual, qp.n)
         return QPSolution("rows_violated", sol.solver_status, None, sol.iterations, sol.solve_time_s), None, None
 
     def _remember(self, sol: QPSolution, ub: UpdateBasis, rows: np.ndarray, n_eq: int) -> None:
@@ -524,6 +527,13 @@ class BalanceModifier:
         """The current plan's racket at t_h."""
         theta, theta_dot = _chain_state(self.plan, self._ctrl, self.model.task.columns, self._basis)
         return self.model.task.hit_state(theta, theta_dot)
+
+
+def _box_signs(dual: np.ndarray, n: int) -> np.ndarray:
+    """(n,) +1 / -1 where (R y)_i binds at its upper / lower trust-region bound, 0 elsewhere, from a
+    :attr:`~.balance_qp.QPSolution.dual` (its last 2n entries: the rows R y <= radius, then -R y <= radius)."""
+    upper, lower = dual[len(dual) - 2 * n:len(dual) - n], dual[len(dual) - n:]
+    return np.sign(upper - lower).astype(int) * (np.maximum(upper, lower) > 1e-12)
 
 
 def _most_violated(deficit: np.ndarray, scale: np.ndarray, violated: np.ndarray) -> np.ndarray:

@@ -306,8 +306,8 @@ class DaqpQP:
             a[general:general + n_eq, :n], a[general + n_eq:, :n] = whiten(qp.eq_matrix), whiten(qp.ineq_matrix)
             if n_s:
                 a[general:general + n_eq, n:] = -np.eye(n_eq)
-            diagonal = np.r_[np.ones(n), qp.penalty if qp.penalty is not None else np.zeros(0)]
-            linear = np.r_[whiten(qp.linear[None])[0], np.zeros(n_s)]
+            diagonal = np.ones(n) if qp.penalty is None else np.concatenate((np.ones(n), qp.penalty))
+            linear = whiten(qp.linear[None])[0] if not n_s else np.concatenate((whiten(qp.linear[None])[0], np.zeros(n_s)))
             radius = qp.half_widths()
             upper = np.concatenate([radius, qp.eq_rhs, np.full(n_in, np.inf)])
             lower = np.concatenate([-radius, qp.eq_rhs, qp.ineq_rhs])

@@ -11,8 +11,9 @@ c_0 and exact Jacobian, of which the columns of the changed DoF are kept, so tha
     c(Z) ~= c_0 + J vec(D)                                    (first order; :meth:`SampleRows.predict`)
 
 with vec over (changed DoF, free coefficient) (:class:`SampleRows`, sorted by time). The soles (Eq. 11), ZMP
-(Eq. 14), collision (Eq. 13), contact wrench and torque / friction rows are the families' own; a family whose rows
-do not depend on the changed DoF (the soles, when neither the root nor a leg changes) contributes none.
+(Eq. 14), collision (Eq. 13), floor (the racket above the floor, always on here: :data:`ONLINE_MARGINS`), contact wrench
+and torque / friction rows are the families' own; a family whose rows do not depend on the changed DoF (the soles, when
+neither the root nor a leg changes) contributes none.
 
 Joint limits (Eq. 12, :class:`LimitRows`): the offline optimum has control points exactly on their position and
 velocity limits around t_h (on the paper_cwc swing CHEST_JOINT0..2 and RARM_JOINT0 points 7-8 at their upper position
@@ -42,8 +43,11 @@ from swingopt.stages.offline.families.base import EQUALITY, LINEAR, Family
 from swingopt.stages.offline.problem import SwingProblem, build_problem
 from swingopt.stages.online.plan import SwingPlan
 
-ONLINE_MARGINS = {"zmp_margin_m": 0.01, "collision_margin_m": 0.02}
-"""``offline.*`` margins the online rows use instead of the plan's: epsilon_b of Eq. 14 [m] and epsilon_c of Eq. 13 [m].
+ONLINE_MARGINS = {"zmp_margin_m": 0.01, "collision_margin_m": 0.02, "floor_clearance_m": 0.01}
+"""``offline.*`` margins the online rows use instead of the plan's: epsilon_b of Eq. 14 [m], epsilon_c of Eq. 13 [m] and
+epsilon_f of the floor rows (:mod:`~swingopt.stages.offline.families.floor`, the boxes of ``offline.floor_links``, on
+whatever the plan had: without them paper_cwc's -z sweep put the racket head on the floor at 0.28 m/s,
+``non_sole_contact``; with 3 cm that case missed by 2.8 cm, with 1 cm it hits, and -z reaches 0.28 m/s).
 The offline optimum sits on its own margins (the ZMP 2 cm from edge 0 from 2.45 s on: the final pose's COM; collision
 pairs at 3 cm), so the offline values would forbid every change that moves those rows. Half the ZMP margin stays for
 the tracking error in PyBullet; 2 cm of the collision margin for that and the first-order model's error (the box
@@ -55,7 +59,7 @@ EXTRA_COLLISION_PAIRS = (("RACKET", "CHEST_LINK1"),)
 GRID_RATE_HZ = 20.0
 """Rate of the per-sample rows' grid over [0, t_f] [Hz]: the offline NLP's (at 40 Hz: the same planned outcomes on
 paper_cwc, the QP part's p99 3.6 times longer)."""
-FAST_FAMILIES = ("collision",)
+FAST_FAMILIES = ("collision", "floor")
 """Families whose grid is refined around t_h (:data:`FAST_WINDOW_S`, :data:`FAST_GRID_RATE_HZ`)."""
 FAST_WINDOW_S = (-0.1, 0.4)
 """The window around t_h [s] where the racket moves fastest (up to 16 m/s): on the 20 Hz grid alone the modified swing
@@ -166,6 +170,8 @@ def plan_problem(plan: SwingPlan, sm: SwingModel, soles: dict[str, SolePose], of
     problem.set_grid(plan.spline.sample_times(GRID_RATE_HZ))
     lo, hi = (min(max(plan.hit_time + w, 0.0), plan.spline.duration) for w in FAST_WINDOW_S)
     fast = np.arange(lo, hi, 1.0 / FAST_GRID_RATE_HZ)
+    grid = problem.grid.numpy()
+    fast = fast[np.abs(fast[:, None] - grid[None, :]).min(1) > 1e-9]  # not the grid's own times again (duplicate rows)
     for fam in problem.families:
         if fam.name in FAST_FAMILIES:
             problem.refine_grid(fast, family=fam.name)
@@ -336,13 +342,17 @@ class CandidateRows:
 
     def change(self, y: np.ndarray, samples: SampleRows) -> np.ndarray:
         """(R',) the change of every candidate row for a step of the reduced coordinates ``y`` (n_cols f) (linear)."""
-        parts = [self.reduced(samples) @ y]
-        n_cols = len(self.rows.columns)
-        ys = y.reshape(n_cols, -1)
+        out = np.empty(self.size)
+        n = self._n_samples
+        np.matmul(self.reduced(samples), y, out=out[:n])
+        ys = y.reshape(len(self.rows.columns), -1)
         for red in self.reduced_limits:
-            c = ys @ red.T
-            parts.append(np.stack([-c, c]).reshape(-1))
-        return np.concatenate(parts)
+            k = ys.shape[0] * red.shape[0]
+            c = out[n + k:n + 2 * k].reshape(ys.shape[0], -1)
+            np.matmul(ys, red.T, out=c)  # the lower rows: + the coefficients' change
+            np.negative(c, out=out[n:n + k].reshape(c.shape))  # the upper rows: - it
+            n += 2 * k
+        return out
 
     def matrix(self, selected: np.ndarray, samples: SampleRows) -> np.ndarray:
         """The rows ``selected`` (sorted indices into the candidates) in the reduced coordinates y (n_cols f), dense
