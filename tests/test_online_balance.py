@@ -459,3 +459,23 @@ def test_the_floor_rows_stop_a_racket_sent_towards_the_floor(swing_model, ctx, m
     before, after = rows.exact_samples(np.array(ctx.plan.ctrl))[later], rows.exact_samples(np.array(mod.ctrl))[later]
     assert (after >= np.minimum(before, 0.0) - 1e-3).all()  # none crosses the raised floor (nor gets worse below it)
     assert after.min() < 0.005  # the floor is what held the step
+
+
+def test_a_qp_on_which_daqp_cycles_is_solved_by_clarabel(monkeypatch):
+    """tests/data/daqp_cycling_qp.npz: an exact balance QP of paper_cwc's 200 Hz sweep (t_c 1.095 s, 74 rows, 95
+    variables) on which DAQP 0.11 cycles, warm or cold (exit flag -2, once in 8829 solves). Clarabel finds it
+    infeasible, so the update falls back to its penalty QP instead of failing with qp_solver_error."""
+    import swingopt.stages.online.balance_qp as balance_qp
+
+    with np.load(Path(__file__).parent / "data" / "daqp_cycling_qp.npz") as f:
+        qp = QPData(**{k: f[k] for k in f.files}, box_hint=None, penalty=None, trust=None)
+    peer = ClarabelQP().solve(qp)
+    assert peer.status == "infeasible"
+    monkeypatch.setattr(balance_qp, "_CYCLING", None)  # DAQP alone: the fixture still makes it cycle
+    for warm in (qp, replace(qp, ineq_hint=None)):
+        alone = DaqpQP().solve(warm)
+        assert alone.status == "solver_error" and alone.solver_status == "DAQP exit flag -2"
+    monkeypatch.undo()
+    out = DaqpQP().solve(qp)
+    assert out.status == "infeasible" and out.y is None
+    assert out.solver_status.startswith("DAQP exit flag -2 (cycling)") and out.solver_status.endswith("by clarabel")

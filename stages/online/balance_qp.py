@@ -251,6 +251,10 @@ class CvxpyQP:
 
 
 _DAQP_STATUS = {1: "optimal", 2: "optimal", -1: "infeasible", -4: "max_iterations"}
+_CYCLING = -2
+"""DAQP's exit flag for a cycling active set: the QP is solved again by :class:`ClarabelQP` (once in the 8829 solves
+of paper_cwc's balance sweep at 200 Hz, on an infeasible QP, cold or warm: Clarabel names it infeasible in 17
+iterations, so the update falls back to its penalty QP instead of failing with ``qp_solver_error``)."""
 _DAQP_SETTINGS = {"primal_tol": 1e-9, "iter_limit": 2000}
 _OVERDETERMINED_START = -6
 """DAQP's exit flag for a starting working set it cannot factor; an infeasible QP (-1) is not retried."""
@@ -325,6 +329,10 @@ class DaqpQP:
                 u, _, flag, info = self._daqp.solve(hessian, linear, a, upper, lower, sense, **_DAQP_SETTINGS)
         except Exception as exc:  # a solver failure is a status, never an exception
             return QPSolution("solver_error", f"daqp: {exc}", None, 0, time.perf_counter() - t0)
+        if int(flag) == _CYCLING:
+            peer = ClarabelQP().solve(qp)
+            return replace(peer, solver_status=f"DAQP exit flag {_CYCLING} (cycling) after {int(info['iterations'])} iterations; "
+                                               f"{peer.solver_status} by clarabel", solve_time_s=time.perf_counter() - t0)
         status = _DAQP_STATUS.get(int(flag), "solver_error")
         lam = np.asarray(info["lam"], np.float64)
         box = lam[:n]
