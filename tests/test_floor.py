@@ -82,7 +82,8 @@ def test_the_floor_jacobian_matches_finite_differences(floor_setup):
 
 def test_the_floor_family_is_off_by_default_and_refuses_a_link_without_boxes(swing_model, floor_setup):
     prob, fam, keys, soles, _ = floor_setup
-    assert "floor" not in [f.name for f in build_problem(swing_model, keys, soles, conf("offline=paper", "offline.grid_rate_hz=2.0").offline).families]
+    default = build_problem(swing_model, keys, soles, conf("offline=paper", "offline.grid_rate_hz=2.0").offline)
+    assert "floor" not in [f.name for f in default.families]
     assert [f.name for f in prob.families][-1] == "floor" and fam.links == ["RACKET", "RARM_LINK7"]
     assert {"RACKET box 0", "RACKET box 2", "RARM_LINK7 box 0"} <= set(fam.labels)
     for bad in ("NO_SUCH_LINK", "RACKET_SWEET_SPOT"):  # unknown; a frame without a collision box

@@ -444,8 +444,10 @@ def test_the_floor_rows_stop_a_racket_sent_towards_the_floor(swing_model, ctx, m
     goal = Target(ctx.plan.hit_position + np.array([0.0, 0.0, -0.02]), ctx.plan.hit_normal)
 
     def fresh_context() -> ModifierContext:  # a new plan object: the linearised rows are built per plan
-        return replace(ctx, plan=load_plan(swing_model, gentle_spline(swing_model, np.array(ctx.plan.ctrl)[0], n_ctrl=14, hit_time_s=HIT), 1.0))
+        spline = gentle_spline(swing_model, np.array(ctx.plan.ctrl)[0], n_ctrl=14, hit_time_s=HIT)
+        return replace(ctx, plan=load_plan(swing_model, spline, 1.0))
 
+    np.testing.assert_array_equal(np.array(fresh_context().plan.ctrl), np.array(ctx.plan.ctrl))  # the same plan
     free = make_modifier("balance", fresh_context()).update(0.6, goal)
     assert free.status == "applied" and free.qp_status == "optimal"
     monkeypatch.setitem(balance_rows.ONLINE_MARGINS, "floor_clearance_m", lowest - 0.01)
