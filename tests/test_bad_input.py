@@ -108,6 +108,15 @@ def test_extra_collision_pair_with_an_unknown_link(tmp_path):
     assert "config key 'offline.extra_collision_pairs'" in err and "unknown link 'LARM_LINK9'" in err and "LARM_LINK7" in err
 
 
+@pytest.mark.parametrize("stage, overrides", [
+    ("offline", ("offline.floor_clearance_m=0.02",)),
+    ("online", ("online.methods=[balance]",)),  # the balance method's floor rows always use offline.floor_links
+])
+def test_a_floor_link_without_collision_boxes(tmp_path, stage, overrides):
+    err = _fails(tmp_path, f"stages=[{stage}]", *overrides, "offline.floor_links=[RACKET,RACKET_SWEET_SPOT]")
+    assert "config key 'offline.floor_links'" in err and "'RACKET_SWEET_SPOT' has no collision box" in err and "RARM_LINK7" in err
+
+
 def test_wrong_type_is_rejected_by_the_schema(tmp_path):
     run = tmp_path / "run"
     proc = swingopt_cmd(f"hydra.run.dir={run}", QUICK, "robot.racket.length=long", cwd=tmp_path)

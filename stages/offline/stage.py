@@ -33,6 +33,7 @@ from swingopt.stages.offline.backends import get_backend
 from swingopt.stages.offline.config import OfflineConf
 from swingopt.stages.offline.exchange import Solution, solve_with_exchange
 from swingopt.stages.offline.families.collision import collision_pairs
+from swingopt.stages.offline.families.floor import check_floor_links
 from swingopt.stages.offline.messages import SPLINE_TOPIC, BSplineMessage, FamilyMargin
 from swingopt.stages.offline.problem import ProblemSettings, SwingProblem, build_problem
 from swingopt.stages.offline.starts import solve_offline
@@ -124,10 +125,15 @@ def start_swing(off: OfflineConf) -> BSplineMessage | None:
 
 
 def preflight(conf) -> None:
-    """Checks of the config before any stage runs: the problem settings, the extra collision pairs' links."""
+    """Checks of the config before any stage runs: the problem settings, the links of the extra collision pairs and of
+    the floor rows."""
     ProblemSettings.of(conf.offline)
-    if conf.offline.extra_collision_pairs:  # unknown links fail before any stage runs
-        collision_pairs(build_swing_model(conf.robot), conf.offline)
+    floor = conf.offline.floor_clearance_m is not None
+    if conf.offline.extra_collision_pairs or floor:  # unknown links fail before any stage runs
+        model = build_swing_model(conf.robot)
+        collision_pairs(model, conf.offline)
+        if floor:
+            check_floor_links(model, list(conf.offline.floor_links))
 
 
 def run(ctx: StageContext, out: ArtefactWriter) -> None:

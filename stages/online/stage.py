@@ -15,6 +15,8 @@ from typing import Any
 from swingopt.pipeline.artefacts import ArtefactWriter
 from swingopt.pipeline.stage import StageContext
 from swingopt.pipeline.threads import set_threads
+from swingopt.robots.loader import build_swing_model
+from swingopt.stages.offline.families.floor import check_floor_links
 from swingopt.stages.online.artefact import write_online
 from swingopt.stages.online.case import CaseOutcome, CaseSpec, load_world, run_case
 from swingopt.stages.online.modifier import modifier_class
@@ -23,10 +25,13 @@ from swingopt.stages.online.sweep import run_sweep
 
 
 def preflight(conf: Any) -> None:
-    """Before any stage runs: every method exists, Delta t is on the control grid (naming the key)."""
+    """Before any stage runs: every method exists, Delta t is on the control grid, the balance method's floor rows name
+    links with collision boxes (naming the key)."""
     for name in conf.online.methods:
         modifier_class(name)
     update_period_samples(conf.online.update_period_s, conf.validate.time_step_s)
+    if "balance" in conf.online.methods and conf.offline.floor_links:
+        check_floor_links(build_swing_model(conf.robot), list(conf.offline.floor_links))
 
 
 def run(ctx: StageContext, out: ArtefactWriter) -> None:

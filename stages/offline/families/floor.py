@@ -20,6 +20,7 @@ import torch
 
 from swingopt.pipeline.errors import ConfigError
 from swingopt.robots.geometry import urdf_boxes
+from swingopt.robots.loader import SwingModel
 from swingopt.stages.offline.families.base import (
     DT,
     BuildContext,
@@ -35,6 +36,19 @@ from swingopt.stages.offline.messages import FamilyMargin
 
 FLOOR_TOL_M = 1e-3
 """Dense-grid tolerance of the floor clearance [m]."""
+
+
+def check_floor_links(model: SwingModel, links: list[str]) -> None:
+    """Every link of ``offline.floor_links`` has a collision box in the model's URDF.
+
+    Raises:
+        ConfigError: naming the link and listing those that have boxes.
+    """
+    boxed = sorted({b.link for b in urdf_boxes(model.urdf)})
+    for link in links:
+        if link not in boxed:
+            raise ConfigError("offline.floor_links", list(links), f"links with collision boxes: {boxed}",
+                              f"{link!r} has no collision box" if link in model.kinematics.link_names else f"unknown link {link!r}")
 
 
 class FloorClearance(Family, name="floor", unit="m",
@@ -60,12 +74,8 @@ class FloorClearance(Family, name="floor", unit="m",
     def __init__(self, ctx: BuildContext, clearance_m: float, links: list[str]) -> None:
         super().__init__(ctx.problem, FLOOR_TOL_M)
         self.km = ctx.model.kinematics
+        check_floor_links(ctx.model, links)
         boxes = urdf_boxes(ctx.model.urdf)
-        boxed = sorted({b.link for b in boxes})
-        for link in links:
-            if link not in boxed:
-                raise ConfigError("offline.floor_links", list(links), f"links with collision boxes: {boxed}",
-                                  f"{link!r} has no collision box" if link in self.km.link_names else f"unknown link {link!r}")
         self.links = list(dict.fromkeys(links))
         mine = [b for b in boxes if b.link in self.links]
         self._link_of_box = [self.links.index(b.link) for b in mine]
