@@ -27,8 +27,8 @@ sweep:
   max_rate_m_s: 0.64        # the bisection's upper end (0.01 m/s units: at most 7 halvings)
   resolution_m_s: 0.01      # bisection to 0.01 m/s
   map: true                 # the success map over (delta r_x, delta r_z)
-  map_x_m_s: [-0.08, 0.16]  # around the paper method's feasible rates (paper_cwc, measured 2026-12-21: +x 0.11, -x 0.04)
-  map_z_m_s: [-0.16, 0.16]  # (+z 0.06, -z 0.12 m/s; balance: +x 0.33, -x 0.23, +z 0.60, -z 0.30: map it with wider ranges)
+  map_x_m_s: [-0.08, 0.16]  # around the paper method's feasible rates (paper_cwc from today's model, 2026-12-25: +x 0.06, -x 0.00,
+  map_z_m_s: [-0.16, 0.16]  # +z 0.02, -z 0.14 m/s; balance: +x 0.28, -x 0.13, +z 0.53, -z 0.28: map it with wider ranges)
   map_points: [9, 9]        # the issue asks for at least 9 x 9
   n_jobs: 2                 # joblib processes (each opens its own PyBullet clients)
   progress: true            # tqdm bar over the cases (stderr)
