@@ -42,15 +42,15 @@ SECTION_STAGE = "offline-presets"
 TITLE = "Offline presets side by side"
 BASELINE_PRESET = "paper"
 FAMILY_ORDER: tuple[str, ...] = ("joint_position", "joint_velocity", "hit_pose", "sole_position", "sole_rotation",
-                                 "zmp", "collision", "torque", "friction", "yaw_moment", "contact_wrench")
+                                 "zmp", "collision", "floor", "torque", "friction", "yaw_moment", "contact_wrench")
 """Display order of the margin families; other families follow in first-seen order."""
 FAMILY_SWITCH: dict[str, tuple[str, Any]] = {
     "sole_position": ("soles", False), "sole_rotation": ("soles", False), "zmp": ("zmp", False),
     "collision": ("collision", False), "torque": ("torque_limit_fraction", None), "friction": ("friction_mu", None),
-    "yaw_moment": ("yaw_moment", False), "contact_wrench": ("contact_wrench_mu", None),
+    "yaw_moment": ("yaw_moment", False), "contact_wrench": ("contact_wrench_mu", None), "floor": ("floor_clearance_m", None),
 }
 """Family -> (setting, value that switches it off) in ``summary.settings``."""
-EXTENSION_FAMILIES: tuple[str, ...] = ("torque", "friction", "yaw_moment", "contact_wrench")
+EXTENSION_FAMILIES: tuple[str, ...] = ("floor", "torque", "friction", "yaw_moment", "contact_wrench")
 """Families beyond the paper (off unless a preset switches them on)."""
 OFF = "off"
 STYLE = "<style>table.presets td.off { color: var(--muted); font-style: italic; }</style>"
