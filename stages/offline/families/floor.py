@@ -19,7 +19,7 @@ import numpy as np
 import torch
 
 from swingopt.pipeline.errors import ConfigError
-from swingopt.robots.geometry import urdf_boxes
+from swingopt.robots.geometry import LinkBox, urdf_boxes
 from swingopt.robots.loader import SwingModel
 from swingopt.stages.offline.families.base import (
     DT,
@@ -38,17 +38,19 @@ FLOOR_TOL_M = 1e-3
 """Dense-grid tolerance of the floor clearance [m]."""
 
 
-def check_floor_links(model: SwingModel, links: list[str]) -> None:
-    """Every link of ``offline.floor_links`` has a collision box in the model's URDF.
+def check_floor_links(model: SwingModel, links: list[str]) -> list[LinkBox]:
+    """Every link of ``offline.floor_links`` has a collision box in the model's URDF; returns those links' boxes.
 
     Raises:
         ConfigError: naming the link and listing those that have boxes.
     """
-    boxed = sorted({b.link for b in urdf_boxes(model.urdf)})
+    boxes = urdf_boxes(model.urdf)
+    boxed = sorted({b.link for b in boxes})
     for link in links:
         if link not in boxed:
             raise ConfigError("offline.floor_links", list(links), f"links with collision boxes: {boxed}",
                               f"{link!r} has no collision box" if link in model.kinematics.link_names else f"unknown link {link!r}")
+    return [b for b in boxes if b.link in links]
 
 
 class FloorClearance(Family, name="floor", unit="m",
@@ -74,10 +76,8 @@ class FloorClearance(Family, name="floor", unit="m",
     def __init__(self, ctx: BuildContext, clearance_m: float, links: list[str]) -> None:
         super().__init__(ctx.problem, FLOOR_TOL_M)
         self.km = ctx.model.kinematics
-        check_floor_links(ctx.model, links)
-        boxes = urdf_boxes(ctx.model.urdf)
+        mine = check_floor_links(ctx.model, links)
         self.links = list(dict.fromkeys(links))
-        mine = [b for b in boxes if b.link in self.links]
         self._link_of_box = [self.links.index(b.link) for b in mine]
         self._center = torch.as_tensor(np.array([b.center for b in mine]), dtype=DT)  # (B, 3) in the link frame
         self._axes = torch.as_tensor(np.array([b.rotation for b in mine]), dtype=DT)  # (B, 3, 3) box axes in the link frame
