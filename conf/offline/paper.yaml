@@ -34,7 +34,7 @@ torque_screen: 0.25       # torque rows start with the joints above 25 % of thei
 friction_mu: null
 yaw_moment: false
 contact_wrench_mu: null   # conf/offline/paper_cwc.yaml: the soles' contact wrench cone
-floor_clearance_m: null   # the floor_links' collision boxes this high above the floor [m] (the online balance rows use 0.03)
+floor_clearance_m: null   # the floor_links' collision boxes this high above the floor [m] (the online balance rows use 0.01)
 floor_links: [RACKET]
 solver: casadi_ipopt      # chosen by measurement: docs/solver_choice.md
 refine_solver: casadi_ipopt  # the exchange re-solves, warm-started from the previous primal-dual point (SNOPT's QPs stalled for minutes in some rounds): docs/solver_choice.md
